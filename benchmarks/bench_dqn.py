@@ -3,8 +3,10 @@
 Run: ``.venv/bin/python -m pytest benchmarks/bench_dqn.py --benchmark-enable -s``
 (-s shows the table). Optional: ``pip install -c constraints.txt stable-baselines3`` for the SB3
 comparison (skipped without it). Knobs (environment variables, seconds): ``LAVP_DQN_SB3_CAP`` (SB3's
-cap, default 240), ``LAVP_DQN_PAPER_CAP`` (our paper preset's cap, default 240). The tuned runs use
-the preset's own 120 s budget. Results are printed and written to ``out/bench_dqn.json``.
+cap, default 240), ``LAVP_DQN_PAPER_CAP`` (our paper preset's cap, default 240), ``LAVP_DQN_SEEDS``
+(comma-separated training seeds of the tuned and small cases, default 0). The six cases are the
+paper's Fig. 5 spot sets on the empty 20x20 map and on the project's stand-in city map
+(:func:`lavp_bench.paper.fig5_instance`). Results are printed and written to ``out/bench_dqn.json``.
 
 Each case trains once, exactly as the solver does (``train`` with the preset), with a callback that
 only *records* the first evaluation whose greedy walk has the exact optimum's length (the exact
@@ -19,10 +21,10 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from lavp_bench.env import LAVPEnv, exact_optimum, paper_instance
+from lavp_bench.env import LAVPEnv, exact_optimum
+from lavp_bench.paper import fig5_instance
 from lavp_bench.route import check_route
 from solvers.dqn_agent import DQNConfig, train
 
@@ -32,22 +34,13 @@ OUT = Path(__file__).resolve().parent.parent / "out" / "bench_dqn.json"
 SB3_CAP = float(os.environ.get("LAVP_DQN_SB3_CAP", 240))
 PAPER_CAP = float(os.environ.get("LAVP_DQN_PAPER_CAP", 240))
 
-#: Building blocks ``(x0, x1, y0, y1)`` (half-open) for the obstacle stand-in map: our own layout,
-#: the paper's is not published. Three walls (51 cells) across the empty map's optimal route, so
-#: detours are needed: Fig. 5a's optimum grows from 36.042 to 46.627. Fig. 5a spots stay free.
-BLOCKS = [(5, 7, 0, 9), (11, 13, 4, 16), (16, 17, 10, 19)]
+CASES = {f"fig5{c}-{'city' if city else 'empty'}": (c, city) for city in (False, True) for c in "abc"}
+SEEDS = [int(s) for s in os.environ.get("LAVP_DQN_SEEDS", "0").split(",")]
 
 
-def obstacle_instance():
-    blocked = np.zeros((20, 20), bool)
-    for x0, x1, y0, y1 in BLOCKS:
-        blocked[x0:x1, y0:y1] = True
-    inst = paper_instance("a", blocked=blocked)
-    return inst.with_users(inst.users, name="blocks-fig5a")
-
-
-CASES = {"fig5a": lambda: paper_instance("a"), "fig5b": lambda: paper_instance("b"),
-         "fig5c": lambda: paper_instance("c"), "blocks-5a": obstacle_instance}
+def _case(name: str):
+    c, city = CASES[name]
+    return fig5_instance(c, city=city)
 
 
 def _run(inst, cfg: DQNConfig, seed: int = 0) -> dict:
@@ -73,7 +66,8 @@ def _run(inst, cfg: DQNConfig, seed: int = 0) -> dict:
     if ro.complete:
         chk = check_route(inst, ro.walk)
         assert chk.valid and abs(chk.distance - ro.distance) < 1e-9
-        row["gap_pct"] = 100 * (chk.distance - opt) / opt
+        gap = 100 * (chk.distance - opt) / opt
+        row["gap_pct"] = 0.0 if abs(gap) < 1e-9 else gap  # no "-0.00" from rounding
     return row
 
 
@@ -103,27 +97,26 @@ def table():
     _print_table()
 
 
+@pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("case", list(CASES))
-def test_tuned_reaches_optimum(benchmark, case):
-    inst = CASES[case]()
-    row = benchmark.pedantic(_run, (inst, DQNConfig.from_preset("tuned")), rounds=1, iterations=1)
-    RESULTS[f"{case}/tuned"] = row
+def test_tuned_reaches_optimum(benchmark, case, seed):
+    row = benchmark.pedantic(_run, (_case(case), DQNConfig.from_preset("tuned"), seed), rounds=1, iterations=1)
+    RESULTS[f"{case}/tuned/{seed}"] = row
     assert row["distance"] is not None and row["gap_pct"] < 1e-6, row
     assert row["first_opt_s"] is not None and row["first_opt_s"] <= 120.0
 
 
+@pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("case", list(CASES))
-def test_small_preset(benchmark, case):
-    inst = CASES[case]()
-    row = benchmark.pedantic(_run, (inst, DQNConfig.from_preset("small")), rounds=1, iterations=1)
-    RESULTS[f"{case}/small"] = row
-    assert row["train_s"] < 15.0 + 5.0  # quality is recorded, not asserted: it depends on the machine's load
+def test_small_preset(benchmark, case, seed):
+    row = benchmark.pedantic(_run, (_case(case), DQNConfig.from_preset("small"), seed), rounds=1, iterations=1)
+    RESULTS[f"{case}/small/{seed}"] = row  # quality is recorded, not asserted
 
 
 def test_greedy_inference_ms(benchmark):
     """A complete greedy episode of the tuned Fig. 5a policy (trained above, or here if run alone)."""
-    inst = paper_instance("a")
-    policy = POLICIES.get("paper-fig5a/tuned") or train([inst], DQNConfig.from_preset("tuned"), seed=0).policy
+    inst = _case("fig5a-empty")
+    policy = POLICIES.get("fig5a-empty/tuned") or train([inst], DQNConfig.from_preset("tuned"), seed=0).policy
     ro = benchmark(policy.rollout, inst)
     RESULTS["inference"] = {"mean_ms": benchmark.stats.stats.mean * 1e3, "median_ms": benchmark.stats.stats.median * 1e3,
                             "complete": ro.complete, "steps": ro.steps, "load_avg": os.getloadavg()[0]}
@@ -132,7 +125,7 @@ def test_greedy_inference_ms(benchmark):
 
 def test_paper_preset_honest(benchmark):
     """Table I exactly, capped at LAVP_DQN_PAPER_CAP seconds (the paper trained 1688 s on a GPU)."""
-    inst = paper_instance("a")
+    inst = _case("fig5a-empty")
     cfg = DQNConfig.from_preset("paper", time_budget=PAPER_CAP, eval_every=25)
     row = benchmark.pedantic(_run, (inst, cfg), rounds=1, iterations=1)
     RESULTS["fig5a/paper"] = row
@@ -143,7 +136,7 @@ def test_sb3_dqn_side_by_side(benchmark):
     sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.callbacks import BaseCallback
 
-    inst = paper_instance("a")
+    inst = _case("fig5a-empty")
     opt = exact_optimum(inst)
     env, eval_env = LAVPEnv(inst), LAVPEnv(inst)
 

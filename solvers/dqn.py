@@ -8,9 +8,9 @@ Two uses:
    (``lavp-bench train dqn``) and only roll out.
 
 ``preset=tuned`` (default) converges; ``preset=paper`` is Table I exactly; ``preset=small`` is
-``tuned`` under a 15 s training budget. Every :class:`~solvers.dqn_agent.DQNConfig` field is also
-an option here (default: the preset's value), e.g. ``dqn:preset=paper,episodes=3500``. ``hidden``
-is written with dashes: ``hidden=400-300-300``.
+``tuned`` with 1500 training episodes; ``preset=pretrain`` is ``lavp-bench train dqn``'s. Every
+:class:`~solvers.dqn_agent.DQNConfig` field is also an option here (default: the preset's value),
+e.g. ``dqn:preset=paper,episodes=3500``. ``hidden`` is written with dashes: ``hidden=400-300-300``.
 
 A greedy roll-out that repeats a state (a deterministic policy then cycles forever) or reaches
 ``t_max`` is returned as ``incomplete`` with its partial walk in ``stats["partial_walk"]``; there is
@@ -40,7 +40,7 @@ from lavp_bench.solver import Solver, SolverOutput
 from .dqn_agent import PRESETS, DQNConfig, DQNPolicy, Rollout, load_model, save_model, train, write_curve
 
 _LITERALS: dict[str, Any] = {
-    "loss": Literal["mse", "huber"], "features": Literal["paper", "onehot"],
+    "loss": Literal["mse", "huber"], "features": Literal["paper", "onehot", "paths"],
     "shaping": Literal["none", "bound", "nearest", "exact"], "select": Literal["final", "best"],
     "device": Literal["auto", "cpu", "cuda"],
 }
@@ -49,8 +49,9 @@ _LITERALS: dict[str, Any] = {
 def _option_fields() -> list[tuple[str, Any, Any]]:
     """Solver options: preset, model, progress, out, then every DQNConfig field defaulting to None."""
     out: list[tuple[str, Any, Any]] = [
-        ("preset", Literal["tuned", "paper", "small"], field(default="tuned", metadata={
-            "help": "tuned (default: converges), paper (Table I exactly), small (tuned in a 15 s budget)"})),
+        ("preset", Literal["tuned", "paper", "small", "pretrain"], field(default="tuned", metadata={
+            "help": "tuned (default: converges), paper (Table I exactly), small (tuned with 1500 episodes), "
+                    "pretrain (one model over many instances: lavp-bench train dqn)"})),
         ("model", str, field(default="", metadata={"help": "pre-trained model .pt (train_multi): roll out only"})),
         ("progress", bool, field(default=False, metadata={"help": "show a tqdm bar while training"})),
         ("out", str, field(default="", metadata={

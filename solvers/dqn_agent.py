@@ -23,21 +23,34 @@ Presets (``DQNConfig.from_preset``):
   status input beside the paper's state vector; rewards scaled by 0.1; bonus steps charged, so
   the undiscounted return is exactly bonuses minus distance; epsilon 0.2 -> 0.02 over 300
   episodes; hard target copies every 100 gradient steps; a smaller [128, 128] network and batch 128
-  (more gradient steps per second); greedy evaluation every 64 episodes keeping the best walk's weights
-  (training-time model selection) and stopping after 30 evaluations (1920 episodes) without improvement, or
-  after 120 s. One-step targets on purpose: n-step returns (an option) carried the bias of early
-  looping policies and slowed learning here. gamma stays 0.99: with gamma 1 the values of looping
-  policies drift without bound and training diverged. Discounting could in principle prefer a
-  longer walk that collects bonuses sooner; value iteration on eq. (20) with gamma 0.99 (and
-  0.995, 0.999, 1, charged or not) gives exactly the distance-optimal walks on the paper's three
-  instances.
-- ``small``: ``tuned`` within a 15 s training budget and 10 evaluations' patience, for quick sweeps
-  (the project's small-budget paper reproduction).
+  (more gradient steps per second); greedy evaluation every 64 episodes keeping the best walk's
+  weights (training-time model selection) and stopping after 30 evaluations (1920 episodes) without
+  improvement. One-step targets on purpose: n-step returns (an option) carried the bias of early
+  looping policies and slowed learning here.
+  **Undiscounted shaping** (``undiscounted_shaping``): F = Phi(s') - Phi(s) instead of Ng's
+  gamma*Phi(s') - Phi(s). With eq. (20)'s bonuses and any gamma < 1 a bonus is worth more the
+  sooner it comes, and on obstacle maps the discounted optimum is then not the shortest walk:
+  value iteration on eq. (20) at gamma 0.99 gives 44.627 on fig5b-city (optimum 44.385), 49.213
+  on fig5c-city (48.971) and 85.841 on table2-case5 (83.598), and a DQN with Ng's form stopped
+  at exactly the first two. Without gamma in F, Phi's bonus part cancels the bonuses, every shaped
+  step reward is minus the step's excess over the bound's decrease (<= 0, the bound being
+  consistent), and value iteration at gamma 0.99 on these shaped rewards gives the exact optimum
+  on all eight Table II instances. F without gamma keeps the optimal policies of the undiscounted
+  objective, the total distance; gamma 0.99 then only weighs the excess distance by time. (gamma 1
+  also reached the Fig. 5 optima, but with 5 users its greedy walks never finished within 3500
+  episodes: optimistic zero-initialised values take long to fall without discounting.)
+- ``small``: ``tuned`` with 1500 episodes and 10 evaluations' patience, for quick sweeps (the
+  project's small-budget paper reproduction).
+- ``pretrain``: ``tuned`` for one model over many instances of one map (``lavp-bench train dqn``):
+  15000 episodes, no patience, and ``paths`` features (per user the exact path distance to the spot
+  it heads for next and each move's change of it), which a model needs to generalise over spots:
+  on 50 held-out 3-user instances of the stand-in city map they raised completed roll-outs from
+  0 (``onehot``) to 10-24 at 6000 episodes, the more so the more training instances (512: 10,
+  2048: 24; results/dqn/README.md).
 
-Reproducibility: same seed, same result on CPU when training is bounded by ``episodes``;
-``time_budget`` (tuned: 120 s, small: 15 s) cuts training by wall time, so there the number of
-episodes, and so the result, depends on the machine and its load. Set ``time_budget=0`` for
-bit-identical reruns.
+Reproducibility: same seed, same result on CPU when training is bounded by ``episodes`` (all
+presets are); a ``time_budget`` cuts training by wall time, so there the number of episodes, and
+so the result, depends on the machine and its load.
 """
 
 from __future__ import annotations
@@ -49,6 +62,7 @@ import dataclasses
 import json
 import math
 import time
+import weakref
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,11 +73,12 @@ import torch
 from torch import nn
 
 from lavp_bench.env import SERVED, InstanceTable, LAVPEnv, VectorLAVPEnv, cost_to_go, encode_status, status_codes
+from lavp_bench.grid import MOVES
 from lavp_bench.instance import Instance
 
 _FUSED = True
 SHAPINGS = ("none", "bound", "nearest", "exact")
-FEATURES = ("paper", "onehot")
+FEATURES = ("paper", "onehot", "paths")
 
 
 @dataclass
@@ -75,13 +90,14 @@ class DQNConfig:
     hidden: tuple[int, ...] = field(default=(400, 300, 300), metadata={"help": 'Hidden layer widths of the Q-network (ReLU).'})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate (Table I; the paper's text says 0.003)."})
     loss: str = field(default="mse", metadata={"help": 'TD loss: "mse" (Alg. 3) or "huber" (smooth L1).'})
-    features: str = field(default="paper", metadata={"help": 'Network input: "paper" = the env\'s state vector; "onehot" adds a one-hot AV cell and per-user status.'})
+    features: str = field(default="paper", metadata={"help": 'Network input: "paper" = the env\'s state vector; "onehot" adds a one-hot AV cell and per-user status; "paths" adds to onehot, for each user\'s next spot (pick-up while waiting, drop-off on board) and CP, the exact path distance from the AV and the change of it by each of the 8 moves (for one model over many instances).'})
     # -- RL
     gamma: float = field(default=0.99, metadata={"help": 'Discount factor.'})
     n_step: int = field(default=1, metadata={"help": "n-step returns (1 = the paper's one-step target)."})
     double: bool = field(default=False, metadata={"help": 'Double DQN target (online net picks, target net evaluates).'})
     mask: bool = field(default=False, metadata={"help": "Mask illegal moves when acting and in the target max (the env's info action_mask)."})
-    shaping: str = field(default="none", metadata={"help": 'Potential-based shaping F = gamma*Phi(s\') - Phi(s), which keeps optimal policies (Ng et al. 1999); Phi = bonuses still to come - a distance-to-go estimate: "none"; "bound" = the admissible A*-style bound max(d(AV, CP), max over users of the path still needed through their open spots to CP), from the exact path layer; "nearest" = distance to the nearest spot that earns a bonus; "exact" = the exact remaining distance (an oracle from exact DP, for ablations only).'})
+    shaping: str = field(default="none", metadata={"help": 'Potential-based shaping F = gamma*Phi(s\') - Phi(s), which keeps optimal policies (Ng et al. 1999; undiscounted_shaping drops gamma); Phi = bonuses still to come - a distance-to-go estimate: "none"; "bound" = the admissible A*-style bound max(d(AV, CP), max over users of the path still needed through their open spots to CP), from the exact path layer; "nearest" = distance to the nearest spot that earns a bonus; "exact" = the exact remaining distance (an oracle from exact DP, for ablations only).'})
+    undiscounted_shaping: bool = field(default=False, metadata={"help": "Shape with F = Phi(s') - Phi(s), without gamma: it keeps the optimal policies of the undiscounted objective (the total distance), and Phi's bonus part then cancels eq. (20)'s bonuses exactly, so discounting no longer pays for collecting them sooner. False: Ng's F = gamma*Phi(s') - Phi(s), which keeps those of the discounted objective."})
     reward_scale: float = field(default=1.0, metadata={"help": "Multiply (shaped) rewards by this before learning; keeps Q-values O(1)."})
     # -- environment
     p: float = field(default=10.0, metadata={"help": 'Reward unit of eq. (20).'})
@@ -150,7 +166,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "tuned": dict(
         hidden=(128, 128), lr=1e-3, loss="huber", features="onehot", gamma=0.99, n_step=1, double=True, mask=True,
-        shaping="bound", reward_scale=0.1, charge_bonus_steps=True, t_max=0, n_envs=32, random_start=0.5,
+        shaping="bound", undiscounted_shaping=True, reward_scale=0.1, charge_bonus_steps=True, t_max=0, n_envs=32, random_start=0.5,
         eps_start=0.2, eps_end=0.02, eps_decay=300, buffer_size=200_000, batch_size=128, learning_starts=2_000,
         train_freq=1, gradient_steps=2, target_update=100, grad_clip=0.0, episodes=20_000, time_budget=0.0,
         eval_every=64, patience=30, select="best",
@@ -158,6 +174,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 # small: the paper reproduction's short budget; bounded by episodes (not seconds) so it is reproducible.
 PRESETS["small"] = {**PRESETS["tuned"], "episodes": 1_500, "patience": 10}
+# pretrain: one model over many instances of one map (`lavp-bench train dqn`), see the module docstring.
+PRESETS["pretrain"] = {**PRESETS["tuned"], "features": "paths", "episodes": 15_000, "patience": 0}
 
 
 # ------------------------------------------------------------------------------------ features
@@ -166,27 +184,66 @@ PRESETS["small"] = {**PRESETS["tuned"], "episodes": 1_500, "patience": 10}
 class Encoder:
     """Turns env states ``(instance k, cell, status)`` into network input for one instance table.
 
-    ``dense``: the env's observation vector. With ``onehot`` features also ``sparse`` indices: the
-    AV cell ``x*Y + y`` and, per user n, ``X*Y + 3n + status_n``; the network embeds and sums them,
-    which equals a linear layer over the one-hot vector at a fraction of the cost.
+    ``dense``: the env's observation vector; with ``paths`` features also, per user and for CP,
+    the path distance to the spot it heads for next and each move's change of it (zeros once served).
+    With ``onehot`` or ``paths`` also ``sparse`` indices: the AV cell ``x*Y + y`` and, per user n,
+    ``X*Y + 3n + status_n``; the network embeds and sums them, which equals a linear layer over the
+    one-hot vector at a fraction of the cost.
     """
 
     def __init__(self, shape: tuple[int, int], n_users: int, features: str):
         self.shape, self.n_users, self.features = tuple(shape), int(n_users), features
         X, Y = self.shape
         self.scale = np.array([max(X - 1, 1), max(Y - 1, 1)], dtype=np.float32)
-        self.dense_dim = 4 + 5 * self.n_users
-        self.n_sparse = X * Y + 3 * self.n_users if features == "onehot" else 0
+        self.dense_dim = 4 + 5 * self.n_users + (9 * (self.n_users + 1) if features == "paths" else 0)
+        self.n_sparse = X * Y + 3 * self.n_users if features in ("onehot", "paths") else 0
+        self._fields: weakref.WeakKeyDictionary[InstanceTable, np.ndarray] = weakref.WeakKeyDictionary()  # spot_features
 
     def encode(self, table: InstanceTable, k: np.ndarray, cell: np.ndarray, status: np.ndarray):
-        dense = np.concatenate([cell.astype(np.float32) / self.scale, table.static_obs[k],
-                                status.astype(np.float32) / 2.0], axis=1)
+        parts = [cell.astype(np.float32) / self.scale, table.static_obs[k], status.astype(np.float32) / 2.0]
+        if self.features == "paths":
+            parts.append(self._path_features(table, k, cell, status))
+        dense = np.concatenate(parts, axis=1)
         if not self.n_sparse:
             return dense, None
         X, Y = self.shape
         sparse = np.concatenate([(cell[:, 0] * Y + cell[:, 1])[:, None],
                                  X * Y + 3 * np.arange(self.n_users)[None, :] + status.astype(np.int64)], axis=1)
         return dense, sparse
+
+    def _path_features(self, table: InstanceTable, k: np.ndarray, cell: np.ndarray, status: np.ndarray) -> np.ndarray:
+        feats = self._fields.get(table)
+        if feats is None:
+            feats = self._fields[table] = spot_features(table)
+        M = self.n_users
+        users = np.arange(M)
+        # the spot each user heads for: pick-up while waiting, drop-off on board; CP (index 2M) last
+        spot = np.concatenate([np.where(status == 0, users, M + users), np.full((len(k), 1), 2 * M)], axis=1)
+        open_ = np.concatenate([status < SERVED, np.ones((len(k), 1), bool)], axis=1)
+        out = feats[k[:, None], spot, cell[:, 0, None], cell[:, 1, None]] * open_[:, :, None]  # (B, M+1, 9)
+        return out.reshape(len(k), -1)
+
+
+def spot_features(table: InstanceTable) -> np.ndarray:
+    """Float32 ``(K, 2M+1, X, Y, 9)``: for each instance, spot (pick-ups, drop-offs, CP; padded users'
+    spots are CP) and cell, the exact path distance to the spot divided by ``X + Y``, then the
+    change of the distance by each of the 8 moves (+2 where the move leaves the grid or the map)."""
+    from lavp_bench.paths import distance_field
+
+    K, M = len(table), table.n_users
+    X, Y = table.shape
+    out = np.zeros((K, 2 * M + 1, X, Y, 9), np.float32)
+    padded = np.full((X + 2, Y + 2), np.inf)
+    for k, inst in enumerate(table.instances):
+        spots = [tuple(c) for c in table.pickup[k]] + [tuple(c) for c in table.dropoff[k]] + [inst.car_park]
+        for j, c in enumerate(spots):
+            padded[1:-1, 1:-1] = distance_field(inst.blocked, c, inst.corner_cutting)
+            here = padded[1:-1, 1:-1]
+            with np.errstate(invalid="ignore"):  # inf - inf off the map
+                moves = np.stack([padded[1 + dx:1 + dx + X, 1 + dy:1 + dy + Y] - here for dx, dy in MOVES], axis=-1)
+            out[k, j, :, :, 0] = np.where(np.isfinite(here), here, 0.0) / (X + Y)
+            out[k, j, :, :, 1:] = np.clip(np.nan_to_num(moves, nan=2.0, posinf=2.0, neginf=2.0), -2.0, 2.0)
+    return out
 
 
 class QNetwork(nn.Module):
@@ -556,7 +613,8 @@ def _train(instances, cfg, rng, device, progress, callback, eval_instances, budg
         log.status[rows, L + 1] = status_after
         log.len += 1
         for b in np.flatnonzero(ended):
-            _push_episode(log, b, bool(term[b]), replay, gamma, cfg.n_step, potential, cfg.reward_scale)
+            _push_episode(log, b, bool(term[b]), replay, gamma, cfg.n_step, potential, cfg.reward_scale,
+                          1.0 if cfg.undiscounted_shaping else gamma)
             if log.from_start[b]:
                 history["episode_rewards"].append(float(log.reward[b, :log.len[b]].sum()))
                 history["episode_distance"].append(float(info["final_distance"][b]))
@@ -621,15 +679,17 @@ def _pad_phi(phi: np.ndarray, n: int, M: int) -> np.ndarray:
 
 
 def _push_episode(log: _EpisodeLog, b: int, terminated: bool, replay: Replay, gamma: float, n: int,
-                  potential: Callable, scale: float = 1.0) -> None:
-    """Turn copy ``b``'s finished episode into n-step transitions with shaped rewards."""
+                  potential: Callable, scale: float = 1.0, shaping_gamma: float | None = None) -> None:
+    """Turn copy ``b``'s finished episode into n-step transitions with shaped rewards
+    ``r + shaping_gamma * Phi(s') - Phi(s)`` (``shaping_gamma`` defaults to ``gamma``)."""
+    shaping_gamma = gamma if shaping_gamma is None else shaping_gamma
     L = int(log.len[b])
     k = np.full(L + 1, log.k[b])
     cells, status = log.cell[b, :L + 1].astype(np.int64), log.status[b, :L + 1]
     phi = potential(k, cells, status)
     if terminated:
         phi[L] = 0.0  # Ng et al.: the terminal state's potential is 0
-    r = (log.reward[b, :L] + gamma * phi[1:] - phi[:-1]) * scale
+    r = (log.reward[b, :L] + shaping_gamma * phi[1:] - phi[:-1]) * scale
     t = np.arange(L)
     m = np.minimum(n, L - t)
     ret = np.zeros(L)

@@ -1,5 +1,6 @@
 """Tests of the DQN solver (solvers/dqn.py, solvers/dqn_agent.py): learning a tiny instance to its
-optimum, seeded reproducibility, save/load, incomplete roll-outs, options and potentials."""
+optimum, seeded reproducibility, save/load, incomplete roll-outs, options, potentials, path
+features, why ``tuned`` shapes without gamma, and ``lavp-bench train dqn``."""
 
 from __future__ import annotations
 
@@ -8,12 +9,17 @@ import json
 import numpy as np
 import pytest
 
-from lavp_bench.env import InstanceTable, cost_to_go, exact_optimum, paper_instance, status_codes
+from conftest import run_cli
+from lavp_bench.env import (InstanceTable, arrival_table, cost_to_go, exact_optimum, legal_moves, paper_instance,
+                            start_code, status_codes)
+from lavp_bench.grid import MOVE_COSTS, MOVES
 from lavp_bench.instance import parse_instance
+from lavp_bench.paper import fig5_instance
+from lavp_bench.paths import distance_field
 from lavp_bench.route import check_route
 from lavp_bench.solver import parse_spec
 from solvers.dqn import DQNSolver
-from solvers.dqn_agent import DQNConfig, load_model, potential_table, train, train_multi, write_curve
+from solvers.dqn_agent import DQNConfig, Encoder, load_model, potential_table, train, train_multi, write_curve
 
 
 def tiny(n=6, users=(((0, 5), (5, 0)),), name="tiny"):
@@ -130,3 +136,75 @@ def test_write_curve(tmp_path):
     csv_path, png_path = write_curve([1.0, -2.5, 3.0] * 10, tmp_path / "curve")
     assert csv_path.read_text().splitlines()[:2] == ["episode,reward", "1,1"]
     assert png_path.stat().st_size > 1000
+
+
+def test_path_features_point_along_shortest_paths():
+    """features=paths: distance to each user's next spot and to CP, and each move's change of it."""
+    inst = parse_instance({"format": "lavp-instance/1", "name": "wall", "grid": {"cells": ["....", ".#..", ".#..", "...."]},
+                           "start": [0, 0], "car_park": [3, 3], "users": [{"pickup": [3, 0], "dropoff": [0, 3]}]})
+    field = {c: distance_field(inst.blocked, c, inst.corner_cutting) for c in [(3, 0), (0, 3), (3, 3)]}
+    enc = Encoder(inst.shape, 1, "paths")
+    dense, sparse = enc.encode(InstanceTable([inst], 1), np.array([0, 0]), np.array([[0, 0], [0, 0]]),
+                               np.array([[0], [1]], np.int8))
+    assert dense.shape == (2, enc.dense_dim) and sparse is not None
+    user, cp = dense[:, 9:18], dense[:, 18:27]  # after the paper's 4 + 5N values
+    assert user[0, 0] * 8 == pytest.approx(field[(3, 0)][0, 0])  # waiting: heads for P
+    assert user[1, 0] * 8 == pytest.approx(field[(0, 3)][0, 0])  # on board: heads for D
+    assert cp[0, 0] * 8 == pytest.approx(field[(3, 3)][0, 0])
+    assert user[0, 1 + 1] == pytest.approx(-1.0)  # action 1 = (+1, 0) goes straight for P (3, 0)
+    assert user[1, 1 + 3] == pytest.approx(-1.0)  # action 3 = (0, +1) goes straight for D (0, 3)
+    assert user[0, 1 + 0] == 2.0  # action 0 leaves the grid
+
+
+def test_undiscounted_shaping_removes_the_discount_bias():
+    """Why ``tuned`` shapes without gamma: on the stand-in city map the walk that is optimal for
+    eq. (20) at gamma 0.99 (value iteration, bonus steps charged) is longer than the exact optimum;
+    with the bound potential added as F = Phi(s') - Phi(s) it is the exact optimum."""
+    inst = fig5_instance("b", city=True)
+    X, Y = inst.shape
+    arrive, legal, codes = arrival_table(inst), legal_moves(inst), status_codes(inst.n_users)
+    goal = 3 ** inst.n_users - 1
+    bonus = 20.0 * ((codes == 0).sum(1)[None, None, :] - (codes[arrive] == 0).sum(-1)) \
+        + 40.0 * ((codes < 2).sum(1)[None, None, :] - (codes[arrive] < 2).sum(-1))
+    done = np.zeros(arrive.shape, bool)
+    done[inst.car_park] = arrive[inst.car_park] == goal
+    bonus[done] += 100.0
+    reward = np.where(bonus > 0, bonus, 0.0)  # on arriving with a pre-arrival status; minus the step below
+
+    def walk_length(phi: np.ndarray) -> float:
+        phi_after = np.where(done, 0.0, np.take_along_axis(phi, arrive, axis=2))  # Phi = 0 at the end
+        gain = np.pad(reward + phi_after, ((1, 1), (1, 1), (0, 0)))
+        V = np.zeros(arrive.shape)
+        for _ in range(5000):
+            after = np.pad(np.where(done, 0.0, np.take_along_axis(V, arrive, axis=2)), ((1, 1), (1, 1), (0, 0)))
+            Q = np.stack([np.where(legal[:, :, a, None], gain[1 + dx:1 + dx + X, 1 + dy:1 + dy + Y] - phi - MOVE_COSTS[a]
+                                   + 0.99 * after[1 + dx:1 + dx + X, 1 + dy:1 + dy + Y], -np.inf)
+                          for a, (dx, dy) in enumerate(MOVES)], axis=-1)
+            if np.allclose(Q.max(-1), V, rtol=0, atol=1e-9):
+                break
+            V = Q.max(-1)
+        cell, code, length = inst.start, start_code(inst), 0.0
+        while not (cell == inst.car_park and code == goal):
+            a = int(np.argmax(Q[cell[0], cell[1], code]))
+            cell = (cell[0] + MOVES[a][0], cell[1] + MOVES[a][1])
+            code, length = arrive[cell[0], cell[1], code], length + MOVE_COSTS[a]
+        return length
+
+    assert walk_length(np.zeros(arrive.shape)) > exact_optimum(inst) + 0.2  # Ng's form: shaping changes nothing
+    assert walk_length(potential_table(inst, "bound")) == pytest.approx(exact_optimum(inst))
+
+
+def test_train_cli_pretrains_with_path_features(tmp_path, capsys):
+    """``lavp-bench train dqn`` uses the pretrain preset (paths features) and reports held-out results."""
+    base = tmp_path / "base.json"
+    base.write_text(json.dumps({"format": "lavp-instance/1", "name": "base", "grid": {"cells": ["." * 5] * 5},
+                                "start": [0, 0], "car_park": [4, 4], "users": [{"pickup": [0, 4], "dropoff": [4, 0]}]}))
+    draw = f"draw:base={base},users=1,count=4"
+    model = tmp_path / "m.pt"
+    rc, out, _ = run_cli(capsys, "train", "dqn", "--instances", draw + ",seed=0", "--eval", draw + ",seed=1",
+                         "--options", "episodes=40,eval_every=20", "--out", model, "--no-progress")
+    assert rc == 0 and "held-out:" in out
+    config = json.loads(model.with_suffix(".json").read_text())["config"]
+    assert config["preset"] == "pretrain" and config["features"] == "paths" and config["episodes"] == 40
+    report = json.loads(model.with_suffix(".eval.json").read_text())
+    assert report["instances"] == 4 and 0 <= report["complete"] <= 4

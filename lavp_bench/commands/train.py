@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
     p.add_argument("--instances", required=True, metavar="DIR_OR_SPEC",
                    help="instance folder/file, or draw:base=FILE,users=3,count=256,seed=0")
     p.add_argument("--eval", metavar="DIR_OR_SPEC", help="held-out instances to evaluate on after training")
-    p.add_argument("--options", default="", metavar="K=V,...", help="DQN options (as in dqn:K=V,...), e.g. preset=tuned,episodes=20000")
+    p.add_argument("--options", default="", metavar="K=V,...", help="DQN options (as in dqn:K=V,...; default preset=pretrain), e.g. episodes=20000")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, metavar="MODEL.pt")
     p.add_argument("--no-progress", action="store_true")
@@ -30,7 +30,8 @@ def main(args) -> int:
     from ..solver import parse_spec
     from solvers.dqn_agent import train_multi
 
-    spec = parse_spec("dqn:" + args.options if args.options else "dqn")
+    options = args.options if "preset=" in args.options else ",".join(filter(None, ["preset=pretrain", args.options]))
+    spec = parse_spec("dqn:" + options)
     if dict(spec.params).get("model"):
         raise LavpError("train: --options must not set model (that is what training writes)")
     instances = instances_from_spec(args.instances)
