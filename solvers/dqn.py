@@ -37,11 +37,11 @@ from typing import Any, Literal
 from lavp_bench.instance import Instance
 from lavp_bench.solver import Solver, SolverOutput
 
-from .dqn_agent import PRESETS, DQNConfig, DQNPolicy, Rollout, load_model, save_model, train, write_curve
+from .dqn_agent import FEATURES, PRESETS, SHAPINGS, DQNConfig, DQNPolicy, Rollout, load_model, save_model, train, write_curve
 
 _LITERALS: dict[str, Any] = {
-    "loss": Literal["mse", "huber"], "features": Literal["paper", "onehot", "paths"],
-    "shaping": Literal["none", "bound", "nearest", "exact"], "select": Literal["final", "best"],
+    "loss": Literal["mse", "huber"], "features": Literal[FEATURES],
+    "shaping": Literal[SHAPINGS], "select": Literal["final", "best"],
     "device": Literal["auto", "cpu", "cuda"],
 }
 
@@ -49,7 +49,7 @@ _LITERALS: dict[str, Any] = {
 def _option_fields() -> list[tuple[str, Any, Any]]:
     """Solver options: preset, model, progress, out, then every DQNConfig field defaulting to None."""
     out: list[tuple[str, Any, Any]] = [
-        ("preset", Literal["tuned", "paper", "small", "pretrain"], field(default="tuned", metadata={
+        ("preset", Literal[tuple(PRESETS)], field(default="tuned", metadata={
             "help": "tuned (default: converges), paper (Table I exactly), small (tuned with 1500 episodes), "
                     "pretrain (one model over many instances: lavp-bench train dqn)"})),
         ("model", str, field(default="", metadata={"help": "pre-trained model .pt (train_multi): roll out only"})),

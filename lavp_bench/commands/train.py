@@ -30,7 +30,8 @@ def main(args) -> int:
     from ..solver import parse_spec
     from solvers.dqn_agent import train_multi
 
-    options = args.options if "preset=" in args.options else ",".join(filter(None, ["preset=pretrain", args.options]))
+    given = {item.partition("=")[0].strip() for item in args.options.split(",")}
+    options = args.options if "preset" in given else ",".join(filter(None, ["preset=pretrain", args.options]))
     spec = parse_spec("dqn:" + options)
     if dict(spec.params).get("model"):
         raise LavpError("train: --options must not set model (that is what training writes)")
