@@ -37,9 +37,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lavp_bench.layers.continuous import check_continuous_route, continuous_shortest_paths, corner_graph
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import solve_sequence_dp
+from lavp_bench.algorithms.continuous import check_continuous_route, continuous_shortest_paths, corner_graph
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.model.instance import Instance, read_movingai
 from lavp_bench.sets.generate import draw_instance
 

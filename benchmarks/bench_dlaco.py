@@ -11,7 +11,7 @@ that before it compares times. It lives here, not in the solver, on purpose.
 Instances: the paper's three Fig. 5 spot sets (IS [0,0], CP [19,19], empty 20x20 map, 3 users,
 Table I parameters) and, when ``/work/shared/data/movingai/Berlin_1_256.map`` is there, a 256x256
 city map with 10 users drawn seeded in the start's component (corner cutting on, ``t_max=auto``).
-Optima come from the exact layers (:mod:`lavp_bench.layers.paths` + :mod:`lavp_bench.layers.sequencing` DP).
+Optima come from the exact layers (:mod:`lavp_bench.algorithms.paths` + :mod:`lavp_bench.algorithms.sequencing` DP).
 
 Run: ``.venv/bin/python -m pytest benchmarks/bench_dlaco.py --benchmark-enable -q -s``. The table
 tests print their tables (``-s`` shows them); times are ``time.perf_counter`` medians, one core.
@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from lavp_bench.layers.paths import distance_field, shortest_paths
-from lavp_bench.layers.sequencing import solve_sequence_dp
+from lavp_bench.algorithms.paths import distance_field, shortest_paths
+from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.model.grid import MOVES, SQRT2, is_legal_move
 from lavp_bench.model.instance import Instance, read_movingai
 from lavp_bench.model.route import check_route, trim_to_route_end
@@ -354,7 +354,7 @@ def test_berlin_table(warm) -> None:
     t_opt, opt = timed(lambda: exact_optimum(inst), 1)
     exact_d = shortest_paths(inst).dist
     print(f"\nDL-ACO on {MAP.stem} (256x256, 10 users, corner cutting, seed {SEED}); exact optimum {opt:.3f} "
-          f"({t_opt:.2f} s: lavp_bench.layers.paths + sequencing DP)")
+          f"({t_opt:.2f} s: lavp_bench.algorithms.paths + sequencing DP)")
     print(f"{'configuration':<46}{'status':>11}{'distance':>10}{'gap %':>8}{'time s':>8}{'layer1':>8}"
           f"{'layer2':>8}{'reached':>9}{'pair gap %':>11}")
     for label, options in BERLIN_CONFIGS:

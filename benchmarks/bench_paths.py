@@ -1,4 +1,4 @@
-"""Benchmark of the exact path layer (lavp_bench.layers.paths) on a 256x256 map with 20 users (42 spots).
+"""Benchmark of the exact path layer (lavp_bench.algorithms.paths) on a 256x256 map with 20 users (42 spots).
 
 Compares, in one run so the ratios can be read off: ``shortest_paths(method="dijkstra")`` (one
 search per spot), ``method="astar"`` (one search per ordered pair) and scipy's
@@ -27,7 +27,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra as sp_dijkstra
 
-from lavp_bench.layers.paths import AUTO_METHOD, shortest_paths
+from lavp_bench.algorithms.paths import AUTO_METHOD, shortest_paths
 from lavp_bench.model.grid import MOVES, SQRT2
 from lavp_bench.model.instance import Instance, User, read_movingai
 
@@ -145,7 +145,7 @@ _COMPILE_PROBE = """
 import time, numpy as np
 t0 = time.perf_counter()
 from lavp_bench.model.instance import Instance, User
-from lavp_bench.layers.paths import shortest_paths, distance_field
+from lavp_bench.algorithms.paths import shortest_paths, distance_field
 t1 = time.perf_counter()
 b = np.zeros((6, 6), bool)
 inst = Instance("p", (0, 0), (5, 5), (User((1, 1), (4, 2)),), b, False)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lavp_bench.layers.paths import shortest_paths
+from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.sets.generate import draw_instance

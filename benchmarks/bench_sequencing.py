@@ -1,4 +1,4 @@
-"""Benchmark of the exact sequencing DP (lavp_bench.layers.sequencing) and the OR-Tools engines on the same
+"""Benchmark of the exact sequencing DP (lavp_bench.algorithms.sequencing) and the OR-Tools engines on the same
 seeded random Euclidean matrices.
 
 - DP at N = 8, 10, 12, 14 (N = 15 too with ``LAVP_BENCH_DP15=1``; ~30 s and ~1 GB): wall and
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lavp_bench.layers.sequencing import (
+from lavp_bench.algorithms.sequencing import (
     dp_memory_bytes,
     dp_value_dtype,
     is_valid_sequence,

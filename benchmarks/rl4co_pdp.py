@@ -91,10 +91,10 @@ def train(users: int, minutes: float, data: Path, seed: int) -> None:
 def score(data: Path, out: Path) -> None:
     import statistics
 
+    from lavp_bench.algorithms.paths import shortest_paths
+    from lavp_bench.algorithms.sequencing import is_valid_sequence
     from lavp_bench.experiments.spotnet import heldout_sets
     from lavp_bench.harness import solve
-    from lavp_bench.layers.paths import shortest_paths
-    from lavp_bench.layers.sequencing import is_valid_sequence
     from lavp_bench.model.route import check_route
 
     doc = json.loads(data.read_text())

@@ -16,7 +16,6 @@ Importing it registers the Gymnasium environment ``lavp/ValetParking-v0``.
 
 from __future__ import annotations
 
-from lavp_bench import _compat
 from lavp_bench.harness import RunResult, SweepSummary, run_sweep, solve
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import (
@@ -56,4 +55,3 @@ from lavp_bench.rl.env import LAVPEnv, register_envs  # noqa: E402  (registers l
 
 register_envs()
 __all__ += ["LAVPEnv"]
-_compat.install()  # the flat module paths of earlier versions (lavp_bench.instance, ...) keep importing

@@ -2,16 +2,16 @@
 
 By the triangle inequality of shortest-path distances, the optimum of the grid problem equals the
 optimum of the pickup-and-delivery TSP on the exact spot-to-spot distance matrix. So this solver
-runs :func:`lavp_bench.layers.paths.shortest_paths` (Dijkstra or A*), sequences its matrix exactly
+runs :func:`lavp_bench.algorithms.paths.shortest_paths` (Dijkstra or A*), sequences its matrix exactly
 and returns the concatenated shortest walks along the sequence, with a proof of optimality
 (``bound`` = its distance) or, when a time limit stops the proof, a certified lower bound.
 
 Sequencing methods (option ``method``):
 
-- ``dp``: :func:`lavp_bench.layers.sequencing.solve_sequence_dp` over ``3^N`` states; always
+- ``dp``: :func:`lavp_bench.algorithms.sequencing.solve_sequence_dp` over ``3^N`` states; always
   proves, cannot be interrupted (it ignores ``time_limit``; the harness enforces it). Rough cost
   on the project's 2-core box: N=12 ~1 s, N=14 ~8 s, N=15 ~30 s and ~1 GB.
-- ``branch-and-cut``: :func:`lavp_bench.layers.branch_cut.solve_branch_and_cut` (SCIP with
+- ``branch-and-cut``: :func:`lavp_bench.algorithms.branch_cut.solve_branch_and_cut` (SCIP with
   separated subtour and precedence cuts). Stops at the time limit with its best tour and a
   certified lower bound: status ``ok``, ``proven_optimal=False``, ``bound`` set.
 - ``auto`` (default): the DP up to ``dp_users`` users (where it is the faster of the two: N=11
@@ -41,9 +41,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lavp_bench.layers.branch_cut import solve_branch_and_cut
-from lavp_bench.layers.paths import PathLayer, shortest_paths
-from lavp_bench.layers.sequencing import (
+from lavp_bench.algorithms.branch_cut import solve_branch_and_cut
+from lavp_bench.algorithms.paths import PathLayer, shortest_paths
+from lavp_bench.algorithms.sequencing import (
     DEFAULT_MAX_USERS,
     dp_memory_bytes,
     dp_rounding_slack,

@@ -1,7 +1,7 @@
 """Classical baseline: cheapest pair insertion + relocate moves on the exact path distances.
 
 The sequencing layer of a pickup-and-delivery tour built the textbook way, on the exact path layer
-(:func:`lavp_bench.layers.paths.shortest_paths`):
+(:func:`lavp_bench.algorithms.paths.shortest_paths`):
 
 1. **Cheapest insertion.** Start from ``[IS, CP]``. Repeatedly, among the users not yet routed,
    insert the one whose pick-up/drop-off pair has the cheapest insertion (pick-up at some edge,
@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import sequence_cost
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 

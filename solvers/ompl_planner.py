@@ -16,7 +16,7 @@ Collision checking, and why every returned segment is safe:
   The distance to one square (a convex set) is convex along a segment, so between two samples
   ``h <= r`` apart that both keep clearance ``r`` the segment keeps at least ``r * sqrt(3) / 2 > 0``:
   no accepted motion, nor any shortcut the path simplifier takes, can clip a square.
-- Every final segment is still checked exactly (:meth:`lavp_bench.layers.continuous.ObstacleMap.segment_clear`,
+- Every final segment is still checked exactly (:meth:`lavp_bench.algorithms.continuous.ObstacleMap.segment_clear`,
   under the instance's ``corner_cutting``); a pair whose path fails is re-planned (twice at most)
   and otherwise reported; an unchecked path is never returned.
 - The clearance makes paths slightly longer than the continuous optimum and closes zero-width
@@ -38,7 +38,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lavp_bench.layers.continuous import ObstacleMap, Point, obstacle_map, polyline_length, trim_polyline
+from lavp_bench.algorithms.continuous import ObstacleMap, Point, obstacle_map, polyline_length, trim_polyline
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 

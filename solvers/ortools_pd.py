@@ -1,7 +1,7 @@
 """OR-Tools reference for sizes beyond the exact DP: the pickup-and-delivery TSP on the exact
 spot-to-spot distance matrix, solved by OR-Tools routing (heuristic) or CP-SAT (with a bound).
 
-Both engines get the same input as the exact solver: :func:`lavp_bench.layers.paths.shortest_paths`'
+Both engines get the same input as the exact solver: :func:`lavp_bench.algorithms.paths.shortest_paths`'
 ``(2N+2, 2N+2)`` matrix, scaled by ``scale`` and rounded to integers (OR-Tools works in
 integers). The found sequence is re-costed in float64 on the unscaled matrix, and the walk is
 ``layer.route_walk(seq)`` (cut where the route check ends the route, see
@@ -53,8 +53,8 @@ from typing import Any, Literal
 import numpy as np
 from ortools.constraint_solver import routing_enums_pb2
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 from solvers.exact import walk_for_sequence

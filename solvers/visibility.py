@@ -1,16 +1,16 @@
 """The continuous reference: exact any-angle shortest paths plus exact sequencing.
 
-Path layer: :func:`lavp_bench.layers.continuous.continuous_shortest_paths` (visibility graph over the
+Path layer: :func:`lavp_bench.algorithms.continuous.continuous_shortest_paths` (visibility graph over the
 spots and the convex obstacle corners, Dijkstra from each spot) gives the exact shortest polyline
-between every pair of spots in the continuous model of :mod:`lavp_bench.layers.continuous`. Sequencing
-layer: the exact DP (:func:`lavp_bench.layers.sequencing.solve_sequence_dp`) on those distances for
+between every pair of spots in the continuous model of :mod:`lavp_bench.algorithms.continuous`. Sequencing
+layer: the exact DP (:func:`lavp_bench.algorithms.sequencing.solve_sequence_dp`) on those distances for
 ``N <= dp_max_users``, OR-Tools routing beyond that. By the triangle inequality of shortest-path
 distances the DP's order, with the shortest legs, is an optimal continuous route, so runs with the
 DP are ``proven_optimal``; they define the ``continuous`` optimum of an instance (its grid optimum
 comes from ``exact``, and the gap between the two is what the 8-connected model costs).
 
 The route is the legs' polylines concatenated and cut where the route check says the route ends
-(:func:`lavp_bench.layers.continuous.trim_polyline`).
+(:func:`lavp_bench.algorithms.continuous.trim_polyline`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from lavp_bench.layers.continuous import continuous_shortest_paths, polyline_length
+from lavp_bench.algorithms.continuous import continuous_shortest_paths, polyline_length
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 
@@ -38,11 +38,11 @@ def exact_sequence(dist: np.ndarray, n_users: int, *, dp_max_users: int = DP_MAX
     ``time_limit`` seconds (10 s if None).
     """
     if n_users <= dp_max_users:
-        from lavp_bench.layers.sequencing import solve_sequence_dp
+        from lavp_bench.algorithms.sequencing import solve_sequence_dp
 
         cost, seq = solve_sequence_dp(dist, n_users, max_users=max(dp_max_users, n_users))
         return float(cost), list(seq), True, {"sequencing": "dp"}
-    from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost
+    from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
     from solvers.ortools_pd import ORToolsOptions, routing_sequence
 
     limit = 10.0 if time_limit is None else time_limit

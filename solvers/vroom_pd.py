@@ -2,7 +2,7 @@
 heuristic, on the same spot matrix every other sequencing solver gets.
 
 The model: one vehicle starting at IS and ending at CP, one shipment (pick-up, drop-off) per user,
-on a custom integer matrix: :func:`lavp_bench.layers.paths.shortest_paths`' ``(2N+2, 2N+2)`` spot
+on a custom integer matrix: :func:`lavp_bench.algorithms.paths.shortest_paths`' ``(2N+2, 2N+2)`` spot
 matrix (the closure or the raw matrix, as the instance's semantics says) times ``scale``, rounded.
 Location ``k`` is spot ``k``, so coinciding grid spots are just zero-cost arcs. The found order is
 re-costed in float64 on the unscaled matrix and the walk comes from the path layer
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 from solvers.exact import walk_for_sequence

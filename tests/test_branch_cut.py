@@ -1,4 +1,4 @@
-"""Tests of lavp_bench.layers.branch_cut: the branch-and-cut against the DP (and brute force) on
+"""Tests of lavp_bench.algorithms.branch_cut: the branch-and-cut against the DP (and brute force) on
 random small matrices of every kind the sequencing layer meets (asymmetric, integer, zero-cost
 arcs between coinciding spots, no triangle inequality, inf arcs), with and without the
 separated cut families; time-limited runs, the root bound, edge cases, the Euclidean draw, the
@@ -14,11 +14,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lavp_bench.layers import _separation as sep
-from lavp_bench.layers.branch_cut import SequencingResult, lower_bound, solve_branch_and_cut
-from lavp_bench.layers.euclidean import draw_euclidean
-from lavp_bench.layers.incumbent import improve, insertion_tour, iterated_local_search, penalised
-from lavp_bench.layers.sequencing import brute_force_sequence, is_valid_sequence, sequence_cost, solve_sequence_dp
+from lavp_bench.algorithms import _separation as sep
+from lavp_bench.algorithms.branch_cut import SequencingResult, lower_bound, solve_branch_and_cut
+from lavp_bench.algorithms.euclidean import draw_euclidean
+from lavp_bench.algorithms.incumbent import improve, insertion_tour, iterated_local_search, penalised
+from lavp_bench.algorithms.sequencing import brute_force_sequence, is_valid_sequence, sequence_cost, solve_sequence_dp
 
 KINDS = ["uniform", "small-int", "coinciding", "metric-broken", "with-inf", "euclid"]
 

@@ -1,4 +1,4 @@
-"""Tests of lavp_bench.layers.continuous: the exact segment test against hand cases and a dense-sampling
+"""Tests of lavp_bench.algorithms.continuous: the exact segment test against hand cases and a dense-sampling
 reference, the polyline route check, the visibility graph against Euclid, the grid optimum and a
 brute-force graph over every lattice corner, and the ``visibility`` solver."""
 
@@ -13,7 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
-from lavp_bench.layers.continuous import (
+from lavp_bench.algorithms.continuous import (
     EPS,
     ObstacleMap,
     check_continuous_route,
@@ -23,8 +23,8 @@ from lavp_bench.layers.continuous import (
     segment_clear,
     trim_polyline,
 )
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import solve_sequence_dp
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.model.grid import SQRT2
 from lavp_bench.sets.generate import draw_instance
 from solvers.visibility import VisibilityGraphSolver

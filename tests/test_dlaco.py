@@ -17,8 +17,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
 from lavp_bench.model.errors import SolverSpecError
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route, trim_to_route_end

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from lavp_bench.layers.paths import distance_field
+from lavp_bench.algorithms.paths import distance_field
 from lavp_bench.model.grid import MOVE_COSTS, MOVES
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route

@@ -253,8 +253,8 @@ def test_render_ansi():
 
 @pytest.mark.parametrize("corner_cutting", [True, False])
 def test_cost_to_go_matches_exact_layers(corner_cutting):
-    from lavp_bench.layers.paths import shortest_paths
-    from lavp_bench.layers.sequencing import solve_sequence_dp
+    from lavp_bench.algorithms.paths import shortest_paths
+    from lavp_bench.algorithms.sequencing import solve_sequence_dp
 
     rows = ["......", "..##..", "..#...", "......", ".##...", "......"]
     inst = make(rows, [((0, 5), (3, 1)), ((3, 1), (2, 5)), ((5, 0), (0, 3))], car_park=(5, 5),

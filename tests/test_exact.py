@@ -9,8 +9,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import brute_force_sequence, solve_sequence_dp
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import brute_force_sequence, solve_sequence_dp
 from lavp_bench.model.errors import InstanceError, SolverSpecError
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route

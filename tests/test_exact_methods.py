@@ -10,10 +10,10 @@ import json
 import numpy as np
 import pytest
 
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.experiments.common import setting_label
 from lavp_bench.experiments.exact import EXACT_QUICK, euclidean_instance, own_gap_pct, run_exact_bench, time_to_proof
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import solve_sequence_dp
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import parse_spec

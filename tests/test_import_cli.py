@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from conftest import TOY_TSPPD, run_cli
 
+from lavp_bench.algorithms.sequencing import brute_force_sequence
 from lavp_bench.cli import build_parser, main
-from lavp_bench.layers.sequencing import brute_force_sequence
 from lavp_bench.model.instance import load_instance, load_instances
 from lavp_bench.sets.tsppd import ATTRIBUTION
 
@@ -48,7 +48,7 @@ def test_import_one_file(tmp_path, capsys):
     assert inst.meta["attribution"] == ATTRIBUTION and inst.meta["source"] == "toy.tsp"
     assert np.all(inst.costs[:, 1] == 0) and inst.classic  # open end kept; classic by default
     # the optimum over the imported matrix, by hand: +0 +1 -1 +2 -2 -0 costs 4 + 3 + 2 + 1 + 0
-    from lavp_bench.layers.paths import shortest_paths
+    from lavp_bench.algorithms.paths import shortest_paths
 
     cost, _ = brute_force_sequence(shortest_paths(inst).dist, 2)
     assert cost == pytest.approx(10.0)

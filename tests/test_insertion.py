@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lavp_bench as lb
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
 from lavp_bench.model.solver import registered
 from lavp_bench.sets.generate import generate_set
 from solvers.insertion import InsertionSolver, best_pair_insertion, insertion_sequence

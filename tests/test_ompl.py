@@ -11,8 +11,8 @@ from conftest import make_grid, make_matrix
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lavp_bench.layers.continuous import check_continuous_route, obstacle_map
-from lavp_bench.layers.sequencing import is_valid_sequence
+from lavp_bench.algorithms.continuous import check_continuous_route, obstacle_map
+from lavp_bench.algorithms.sequencing import is_valid_sequence
 from lavp_bench.model.errors import SolverSpecError
 from lavp_bench.model.solver import parse_spec
 from solvers.ompl_planner import OMPLSolver, clearance_checker, needed_pairs

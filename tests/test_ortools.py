@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import matrix_doc
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
 from lavp_bench.model.errors import InstanceError, SolverSpecError
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route

@@ -1,4 +1,4 @@
-"""Tests of lavp_bench.layers.paths: both search methods against scipy's Dijkstra and a plain-Python
+"""Tests of lavp_bench.algorithms.paths: both search methods against scipy's Dijkstra and a plain-Python
 Dijkstra, walk legality and length, route walks through the route check, cost-matrix instances,
 and a real Moving AI street map."""
 
@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra as sp_dijkstra
 
-from lavp_bench.layers.paths import PathLayer, distance_field, shortest_paths
+from lavp_bench.algorithms.paths import PathLayer, distance_field, shortest_paths
 from lavp_bench.model.errors import InstanceError
 from lavp_bench.model.grid import SQRT2, is_legal_move
 from lavp_bench.model.instance import Instance, User, parse_instance, reachable_component, read_movingai

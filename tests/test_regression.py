@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.cli import main as cli_main
 from lavp_bench.harness import run_sweep
 from lavp_bench.harness.store import ResultStore
-from lavp_bench.layers.paths import shortest_paths
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.solver import Solver, SolverOutput, register
 from lavp_bench.reports.regression import (

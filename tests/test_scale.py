@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import write_map
 
+from lavp_bench.algorithms.sequencing import dp_memory_bytes, solve_sequence_dp
 from lavp_bench.cli import main
 from lavp_bench.experiments import (
     DLACO_BIG_MAP,
@@ -30,7 +31,6 @@ from lavp_bench.experiments import (
     users_instances,
 )
 from lavp_bench.harness.store import ResultStore
-from lavp_bench.layers.sequencing import dp_memory_bytes, solve_sequence_dp
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import read_movingai
 from lavp_bench.sets.generate import generate_set, write_set

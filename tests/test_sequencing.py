@@ -1,4 +1,4 @@
-"""Tests of lavp_bench.layers.sequencing: the DP against brute-force enumeration on random, asymmetric,
+"""Tests of lavp_bench.algorithms.sequencing: the DP against brute-force enumeration on random, asymmetric,
 zero-cost (coinciding spots), unreachable (inf) and grid-derived matrices; sequence helpers;
 N=0; the max_users refusal; the memory estimate against tracemalloc."""
 
@@ -12,8 +12,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import (
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import (
     brute_force_sequence,
     dp_memory_bytes,
     dp_rounding_slack,

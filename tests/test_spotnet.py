@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lavp_bench as lb
-from lavp_bench.layers.sequencing import is_valid_sequence
+from lavp_bench.algorithms.sequencing import is_valid_sequence
 from lavp_bench.model.solver import registered
 from lavp_bench.sets.generate import draw_on
 from solvers.insertion import InsertionSolver

@@ -242,8 +242,8 @@ def test_unreadable_files_are_one_error(tmp_path, content):
 def test_classic_optima_match_published_tours(name, classic, closure):
     """tsppdlib's instances/grubhub/png/NAME-optimal.png titles read 'optimal tour cost = 4259'
     (05-0) and '= 6966' (07-2). The shipped (classic) instance reaches them; closure goes below."""
-    from lavp_bench.layers.paths import shortest_paths
-    from lavp_bench.layers.sequencing import solve_sequence_dp
+    from lavp_bench.algorithms.paths import shortest_paths
+    from lavp_bench.algorithms.sequencing import solve_sequence_dp
 
     inst = load_instance(CONVERTED / f"{name}.json")
     alt = read_tsppd(SHARED / f"{name}.tsp", semantics="closure")

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import make_grid, matrix_doc
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import solve_sequence_dp
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route
 from solvers.vroom_pd import VroomSolver

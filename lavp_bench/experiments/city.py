@@ -10,6 +10,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
+from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS
 from lavp_bench.experiments.common import (
     DEFAULT_CITY,
     RUNS_CSV_COLUMNS,
@@ -24,7 +25,6 @@ from lavp_bench.experiments.common import (
     run_plan,
     write_table_csv,
 )
-from lavp_bench.layers.sequencing import DEFAULT_MAX_USERS
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
 from lavp_bench.reports.headers import bench_header, machine

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS
 from lavp_bench.harness import SweepSummary, make_executor, run_sweep
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
-from lavp_bench.layers.sequencing import DEFAULT_MAX_USERS
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import parse_spec

@@ -1,7 +1,7 @@
 """``lavp-bench bench exact``: time to proof of the exact sequencing methods by size, side by side.
 
 On the Grubhub TSPPD set and on Euclidean instances drawn as the TSPPD literature draws them
-(:func:`lavp_bench.layers.euclidean.draw_euclidean`), one run per (method, instance): the DP
+(:func:`lavp_bench.algorithms.euclidean.draw_euclidean`), one run per (method, instance): the DP
 (``exact:method=dp``, up to ``dp_max_users``), branch-and-cut with separated cuts, the same MIP
 without them (``cuts=false``, the plain MIP) and CP-SAT, each within ``budget`` seconds; OR-Tools
 routing (and VROOM where that solver is installed) as heuristic rows, with their gap to the proof
@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.algorithms.euclidean import draw_euclidean
 from lavp_bench.experiments.common import (
     DEFAULT_TSPPD,
     RUNS_CSV_COLUMNS,
@@ -35,7 +36,6 @@ from lavp_bench.experiments.common import (
     solver_time,
     write_table_csv,
 )
-from lavp_bench.layers.euclidean import draw_euclidean
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances, parse_instance
 from lavp_bench.model.solver import parse_spec, solver_names

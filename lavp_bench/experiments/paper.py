@@ -17,9 +17,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.harness import run_sweep
 from lavp_bench.harness.store import ResultStore
-from lavp_bench.layers.paths import shortest_paths
 from lavp_bench.model.instance import Instance
 from lavp_bench.reports.draw import draw_instance
 from lavp_bench.reports.plots import plot_distance_vs_users, plot_training_curve

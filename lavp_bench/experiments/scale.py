@@ -29,7 +29,7 @@ reference solver found (``best-known``).
 
 DP memory is measured apart from the sweep: for each ``N >= dp_probe_min_users`` the DP runs
 once more in a fresh process under :mod:`tracemalloc` (numpy reports its buffers to it) and
-``ru_maxrss``, next to the :func:`lavp_bench.layers.sequencing.dp_memory_bytes` estimate
+``ru_maxrss``, next to the :func:`lavp_bench.algorithms.sequencing.dp_memory_bytes` estimate
 (``OUT/dp_memory.json``, resumable too).
 DQN is not part of these benchmarks: it trains per instance (the paper: ~28 min for 3500
 episodes on 20x20), which no growth curve over dozens of instances can afford.
@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS, dp_memory_bytes
 from lavp_bench.experiments.common import (
     DEFAULT_MAP,
     DEFAULT_SIZE_MAP,
@@ -78,7 +79,6 @@ from lavp_bench.experiments.common import (
     status_note,
     write_table_csv,
 )
-from lavp_bench.layers.sequencing import DEFAULT_MAX_USERS, dp_memory_bytes
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, read_movingai
 from lavp_bench.model.solver import parse_spec
@@ -212,7 +212,7 @@ def dp_probe(dist: np.ndarray, n_users: int) -> dict[str, Any]:
     import resource
     import tracemalloc
 
-    from lavp_bench.layers.sequencing import dp_value_dtype, solve_sequence_dp
+    from lavp_bench.algorithms.sequencing import dp_value_dtype, solve_sequence_dp
 
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
@@ -237,7 +237,7 @@ def _probe_in_subprocess(dist: np.ndarray, n_users: int) -> dict[str, Any]:
 
 def _dp_memory(users: list[Instance], cfg: ScaleConfig, path: Path) -> dict[int, dict[str, Any]]:
     """DP measurements per N (first instance of each N up to ``dp_max_users``), cached in ``path``."""
-    from lavp_bench.layers.paths import shortest_paths
+    from lavp_bench.algorithms.paths import shortest_paths
 
     done: dict[int, dict[str, Any]] = {}
     if path.exists():

@@ -65,7 +65,7 @@ def make_row(task: RunTask, outcome: Outcome) -> dict[str, Any]:
 
 def _check(instance: Instance, out: SolverOutput):
     if out.continuous:
-        from lavp_bench.layers.continuous import check_continuous_route  # continuous geometry only when needed
+        from lavp_bench.algorithms.continuous import check_continuous_route  # continuous geometry only when needed
 
         return check_continuous_route(instance, out.walk)
     return check_route(instance, out.walk)

@@ -18,7 +18,7 @@ def potential_table(instance: Instance, kind: str, p: float = 10.0) -> np.ndarra
     bonus part makes a shaped return measure only the distance beyond the estimate, so the values
     the network learns are small and near 0 on good moves; any potential keeps the optimal policies
     (Ng et al. 1999), since shaped returns differ from the originals by ``-Phi(s_0)`` alone.
-    Distances come from the exact path layer (:func:`lavp_bench.layers.paths.distance_field`); "exact" uses
+    Distances come from the exact path layer (:func:`lavp_bench.algorithms.paths.distance_field`); "exact" uses
     the exact remaining distance (:func:`lavp_bench.rl.env.cost_to_go`), an oracle kept for ablations.
     Unreachable cells get the table's finite minimum, so Phi stays finite.
     """
@@ -27,7 +27,7 @@ def potential_table(instance: Instance, kind: str, p: float = 10.0) -> np.ndarra
     if kind == "exact":
         phi = -cost_to_go(instance)
     else:
-        from lavp_bench.layers.paths import distance_field
+        from lavp_bench.algorithms.paths import distance_field
 
         field = lambda cell: distance_field(instance.blocked, cell, instance.corner_cutting)  # noqa: E731
         codes = status_codes(instance.n_users)  # (S, N)

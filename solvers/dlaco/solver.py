@@ -23,7 +23,7 @@ colony: a distance-to-goal heuristic, a tabu list, dead ants dropped):
 - ``heuristic`` (the ``h`` of layer 1's eta): ``octile`` (default) - the octile distance from the
   candidate cell to the target, the usual "distance to goal" in the 8-connected grid's own metric
   (exact on an empty grid); ``euclid`` - the straight-line distance most grid-ACO papers write;
-  ``exact`` - the true shortest-path distance (:func:`lavp_bench.layers.paths.distance_field`), which
+  ``exact`` - the true shortest-path distance (:func:`lavp_bench.algorithms.paths.distance_field`), which
   steers ants round obstacles (the ants then know the map's distances: a reference point, not
   the paper's method).
 - ``eta`` (its form): ``inverse`` (default) - ``eta = 1 / (h(next) + eta_eps)``, the paper-style
@@ -58,9 +58,9 @@ On 256x256 maps (``benchmarks/bench_dlaco.py``, Berlin_1_256, 10 users) the defa
 ``t_max=auto`` leave most long pairs unconnected (``incomplete``); ``eta=detour,deadend=backtrack``
 with a larger ``t_max_factor``, or ``heuristic=exact`` with a larger ``beta``, connect them all.
 
-**Layer swaps.** ``paths=exact`` replaces layer 1 by :func:`lavp_bench.layers.paths.shortest_paths` (and
+**Layer swaps.** ``paths=exact`` replaces layer 1 by :func:`lavp_bench.algorithms.paths.shortest_paths` (and
 then also runs on cost-matrix instances); ``sequence=exact`` replaces layer 2 by the exact DP
-:func:`lavp_bench.layers.sequencing.solve_sequence_dp` on the ant distance matrix. Comparing the four
+:func:`lavp_bench.algorithms.sequencing.solve_sequence_dp` on the ant distance matrix. Comparing the four
 combinations shows which layer loses the quality.
 
 Timing: ``prep_s`` is layer 1, ``solve_s`` layer 2 (the split of the paper's Table II); numba's
@@ -77,8 +77,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lavp_bench.layers.paths import distance_field, shortest_paths
-from lavp_bench.layers.sequencing import solve_sequence_dp
+from lavp_bench.algorithms.paths import distance_field, shortest_paths
+from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.route import trim_to_route_end
 from lavp_bench.model.solver import Solver, SolverOutput
@@ -119,9 +119,9 @@ class DLACOOptions:
         "help": "evaporate only the edges/arcs being reinforced (used) or all of them (classic Ant System)"})
     tau0: float = field(default=1.0, metadata={"help": "initial pheromone on every edge and arc"})
     paths: Literal["ant", "exact"] = field(default="ant", metadata={
-        "help": "layer 1: ant colonies (paper) or exact shortest paths (lavp_bench.layers.paths)"})
+        "help": "layer 1: ant colonies (paper) or exact shortest paths (lavp_bench.algorithms.paths)"})
     sequence: Literal["ant", "exact"] = field(default="ant", metadata={
-        "help": "layer 2: ant colony (paper) or exact DP (lavp_bench.layers.sequencing) on the layer-1 distances"})
+        "help": "layer 2: ant colony (paper) or exact DP (lavp_bench.algorithms.sequencing) on the layer-1 distances"})
 
     def __post_init__(self) -> None:
         if isinstance(self.t_max, str):
@@ -193,7 +193,7 @@ def _ensure_compiled() -> float:
         return 0.0
     t0 = time.perf_counter()
     blocked = np.zeros((2, 2), dtype=bool)
-    distance_field(blocked, (0, 0), True)  # lavp_bench.layers.paths' kernel, used by t_max=auto / heuristic=exact
+    distance_field(blocked, (0, 0), True)  # lavp_bench.algorithms.paths' kernel, used by t_max=auto / heuristic=exact
     nbr = kern.neighbour_table(blocked, True)
     for h in ("octile", "euclid", "exact"):
         htab, etab = kern.heuristic_tables((2, 2), np.array([3]), h, 12.0, 0.1, np.zeros((1, 4)))

@@ -63,7 +63,7 @@ def spot_features(table: InstanceTable) -> np.ndarray:
     """Float32 ``(K, 2M+1, X, Y, 9)``: for each instance, spot (pick-ups, drop-offs, CP; padded users'
     spots are CP) and cell, the exact path distance to the spot divided by ``X + Y``, then the
     change of the distance by each of the 8 moves (+2 where the move leaves the grid or the map)."""
-    from lavp_bench.layers.paths import distance_field
+    from lavp_bench.algorithms.paths import distance_field
 
     K, M = len(table), table.n_users
     X, Y = table.shape

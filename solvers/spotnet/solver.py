@@ -4,7 +4,7 @@
 (``solvers/spotnet/weights/default.pt``, as torchvision's default weights); ``model=PATH`` loads
 another one written by ``lavp-bench train spotnet``. Per instance:
 
-1. path layer: exact shortest paths between the spots (:func:`lavp_bench.layers.paths.shortest_paths`),
+1. path layer: exact shortest paths between the spots (:func:`lavp_bench.algorithms.paths.shortest_paths`),
    timed as ``prep_s``, like ``exact`` and ``insertion``;
 2. roll-outs, timed as ``solve_s``: ``N`` POMO starts (first pick-up ``1..N``) times
    ``augment`` symmetries of the coordinates (default 8), decoded greedily, plus ``samples``
@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from lavp_bench.layers.paths import shortest_paths
-from lavp_bench.layers.sequencing import is_valid_sequence, sequence_cost
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 

@@ -7,7 +7,7 @@ the loss ``mean((cost - baseline) * logp)`` needs no critic. Adam, cosine-decaye
 gradient norm clipped at 1.
 
 Instances come from a :class:`MapPool`: a few maps with every free cell's exact path distances to
-every other (one :func:`lavp_bench.layers.paths.distance_field` per cell, computed once), so drawing an
+every other (one :func:`lavp_bench.algorithms.paths.distance_field` per cell, computed once), so drawing an
 instance is indexing. The pool holds the given base maps (the paper's stand-in city map, with its
 fixed IS and CP, and the same map with random IS and CP) and, with ``random_maps > 0``, that share
 of the draws comes from random-obstacle grids of 20x20 to 32x32 (uniform density 0-30 %, corner
@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lavp_bench.layers.paths import distance_field
+from lavp_bench.algorithms.paths import distance_field
 from lavp_bench.model.instance import Instance
 from lavp_bench.sets.generate import largest_component, random_grid
 

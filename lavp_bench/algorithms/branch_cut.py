@@ -1,6 +1,6 @@
 """Branch-and-cut for the pickup-and-delivery TSP (TSPPD) over a spot distance matrix.
 
-The exact sequencing engine beyond the DP (:func:`lavp_bench.layers.sequencing.solve_sequence_dp`,
+The exact sequencing engine beyond the DP (:func:`lavp_bench.algorithms.sequencing.solve_sequence_dp`,
 practical to N~14): it proves optima of far larger instances and, on a time limit, returns its
 best tour with a certified lower bound.
 

@@ -549,7 +549,7 @@ def corner_graph(blocked: np.ndarray, corner_cutting: bool, *, cache: bool = Tru
 class ContinuousPathLayer:
     """Exact any-angle shortest paths between an instance's spots (built by :func:`continuous_shortest_paths`).
 
-    Mirrors :class:`lavp_bench.layers.paths.PathLayer`: ``dist[i, j]`` over spot indices (``np.inf`` if
+    Mirrors :class:`lavp_bench.algorithms.paths.PathLayer`: ``dist[i, j]`` over spot indices (``np.inf`` if
     unreachable), ``walk(i, j)`` the polyline from spot i to spot j, ``route_walk(seq)`` the whole
     route. ``stats`` holds graph sizes and timings.
     """

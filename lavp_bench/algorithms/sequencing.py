@@ -1,6 +1,6 @@
 """The exact sequencing layer: the best order of pick-ups and drop-offs over a spot distance matrix.
 
-Every LAVP solution splits into a path layer (the spot-to-spot distance matrix, :mod:`lavp_bench.layers.paths`)
+Every LAVP solution splits into a path layer (the spot-to-spot distance matrix, :mod:`lavp_bench.algorithms.paths`)
 and this layer, the pickup-and-delivery TSP over that matrix (DESIGN section 2). Everything here is
 pure numpy and works on any ``(2N+2, 2N+2)`` matrix in the spot index convention (``0`` = IS,
 ``1..N`` = pick-ups, ``N+1..2N`` = drop-offs, ``2N+1`` = CP): asymmetric matrices, zero-cost arcs

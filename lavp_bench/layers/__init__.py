@@ -1,3 +1,0 @@
-"""The two layers every solution splits into (DESIGN section 2): the exact path layer
-(:mod:`~lavp_bench.layers.paths`, and continuous geometry in :mod:`~lavp_bench.layers.continuous`)
-and the exact sequencing layer (:mod:`~lavp_bench.layers.sequencing`)."""
