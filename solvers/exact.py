@@ -156,6 +156,20 @@ class ExactSolver(Solver):
     needs_grid = False
     reference = True
     Options = ExactOptions
+    warmup = ""
+    regression_specs = ("",)
+    colour = "#000000"
+    marks_optimum = True
+
+    @classmethod
+    def label(cls, params: str) -> str:
+        """``exact``, ``exact dp``, ``exact branch-and-cut (no cuts) 60 s`` (with ``method=``)."""
+        if "method=" not in params:
+            return super().label(params)
+        o = cls.options_of(params)
+        rest = ",".join(p for p in params.split(",") if p and not p.startswith(("method=", "time_limit=", "cuts=")))
+        return (f"exact {o.method}" + ("" if o.cuts else " (no cuts)")
+                + (f" {o.time_limit:g} s" if o.time_limit is not None else "") + (f" ({rest})" if rest else ""))
 
     def _too_big(self, instance: Instance) -> str | None:
         o, n = self.options, instance.n_users

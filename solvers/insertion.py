@@ -106,6 +106,7 @@ class InsertionSolver(Solver):
     deterministic = True
     needs_grid = False
     Options = InsertionOptions
+    warmup = ""
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         t0 = time.perf_counter()

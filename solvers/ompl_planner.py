@@ -186,6 +186,9 @@ class OMPLSolver(Solver):
     description = "OMPL sampling-based planner (RRT*, PRM*, BIT*, ...) per spot pair + exact DP sequencing (polyline)"
     deterministic = False
     needs_grid = True
+    warmup = "time=0.01"
+    regression_specs = ("planner=rrtconnect,time=1",)
+    colour = "#CC79A7"
 
     @dataclass
     class Options:

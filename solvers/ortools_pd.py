@@ -279,6 +279,16 @@ class ORToolsSolver(Solver):
     needs_grid = False
     reference = True
     Options = ORToolsOptions
+    warmup = "time_limit=0.05"
+    regression_specs = ("metaheuristic=GREEDY_DESCENT,time_limit=30", "engine=cpsat,time_limit=30")
+    colour = "#0072B2"
+
+    @classmethod
+    def label(cls, params: str) -> str:
+        """``ortools routing 5 s``, ``ortools cpsat 10 s (workers=4)``: engine and time limit first."""
+        o = cls.options_of(params)
+        rest = ",".join(p for p in params.split(",") if p and not p.startswith(("engine=", "time_limit=")))
+        return f"ortools {o.engine} {o.time_limit:g} s" + (f" ({rest})" if rest else "")
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         o = self.options

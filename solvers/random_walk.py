@@ -96,6 +96,9 @@ class RandomWalkSolver(Solver):
     name = "random"
     description = "best of K uniformly random walks over legal moves (paper baseline)"
     Options = RandomWalkOptions
+    warmup = "walks=2"
+    regression_specs = ("walks=50",)
+    colour = "#999999"
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         t0 = time.perf_counter()

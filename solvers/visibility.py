@@ -60,6 +60,9 @@ class VisibilityGraphSolver(Solver):
     deterministic = True
     needs_grid = True
     reference = True
+    warmup = ""
+    regression_specs = ("",)
+    colour = "#8C564B"
 
     @dataclass
     class Options:

@@ -98,6 +98,7 @@ class VroomSolver(Solver):
     needs_grid = False
     reference = False
     Options = VroomOptions
+    warmup = ""
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         o = self.options

@@ -15,7 +15,7 @@ from importlib.metadata import EntryPoint
 from pathlib import Path
 
 import pytest
-from conftest import REPO, grid_doc, run_cli, write_json
+from helpers import REPO, grid_doc, run_cli, write_json
 
 from lavp_bench.model import solver as solver_mod
 from lavp_bench.model.instance import load_instance

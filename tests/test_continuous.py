@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_grid, make_matrix
+from helpers import make_grid, make_matrix
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra

@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from helpers import run_cli
 
 from lavp_bench.algorithms.paths import distance_field
 from lavp_bench.model.grid import MOVE_COSTS, MOVES

@@ -9,7 +9,6 @@ sweep that must lose no row (the large one is benchmarks/bench_harness.py).
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import signal
 import sqlite3
@@ -160,7 +159,7 @@ def test_a_lost_worker_is_retried_then_recorded(tmp_path):
                         seeds=[0], workers=2, retries=2, progress=False)
     assert summary.ran == 3
     got = {("once" if "once" in r["params"] else "always") if r["params"] else r["solver"]: r for r in rows(db)}
-    assert got["once"]["status"] == "ok" and json.loads(got["once"]["stats"])["attempts"] == 2
+    assert got["once"]["status"] == "ok" and got["once"]["stats"]["attempts"] == 2
     assert got["always"]["status"] == "error"
     assert "worker died (killed by SIGKILL) after 3 attempt(s)" in got["always"]["message"]
     assert len(always.read_text().split()) == 3  # tried exactly 1 + retries times

@@ -12,11 +12,12 @@ import pytest
 
 import lavp_bench as lb
 from lavp_bench.harness.store import ResultStore
+from lavp_bench.model.solver import get_solver_class
 from lavp_bench.reports.build import build_reports
 from lavp_bench.reports.figures import anytime_figure, performance_profile_figure, profile_ratios, trace_points
 from lavp_bench.reports.frame import per_instance_frame, read_runs, summary_frame, table2_frame, write_parquet
 from lavp_bench.reports.plots import line_plot
-from lavp_bench.reports.style import FAMILY_COLOURS, save, solver_styles
+from lavp_bench.reports.style import label_order, save, solver_styles
 
 PNG = b"\x89PNG\r\n\x1a\n"
 _n = iter(range(10**6))
@@ -109,8 +110,10 @@ def test_styles_stable_and_distinct():
     labels = ["exact", "dlaco", "dlaco:paths=exact", "ortools:time_limit=1.0"] + [f"s{k}" for k in range(9)]
     st = solver_styles(labels)
     assert st == solver_styles(list(reversed(labels)))  # the same label set: the same styles
-    assert st["exact"]["color"] == FAMILY_COLOURS["exact"] and st["dlaco"]["color"] == FAMILY_COLOURS["dlaco"]
-    assert st["ortools:time_limit=1.0"]["color"] == FAMILY_COLOURS["ortools"]
+    colour = {f: get_solver_class(f).colour for f in ("exact", "dlaco", "ortools")}  # what each class declares
+    assert st["exact"]["color"] == colour["exact"] and st["dlaco"]["color"] == colour["dlaco"]
+    assert st["ortools:time_limit=1.0"]["color"] == colour["ortools"]
+    assert label_order(["dlaco", "exact:method=dp", "exact"])[0] == "exact"  # the optimum's plain label first
     assert len({s["color"] for s in st.values()}) == len(labels)  # 13 series, 13 colours
     assert len({(s["marker"], s["linestyle"]) for s in st.values()}) == len(labels)
 

@@ -7,7 +7,7 @@ from collections import deque
 
 import numpy as np
 import pytest
-from conftest import write_map
+from helpers import write_map
 
 from lavp_bench.model.instance import load_instances, read_movingai
 from lavp_bench.sets.generate import generate_set, largest_component, parse_range, random_grid, write_set

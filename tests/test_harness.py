@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import fake_core_solvers as fakes
 import pytest
-from conftest import make_matrix
+from helpers import make_matrix
 
 from lavp_bench.harness import (
     Outcome,
@@ -142,7 +142,7 @@ def test_in_process_sweep_rows_are_checked(tmp_path, tiny_set):
                                                                                for s in (0, 1)}
     insts = {i.name: i for i in tiny_set}
     for r in rows:
-        inst, walk = insts[r["instance"]], json.loads(r["walk"])
+        inst, walk = insts[r["instance"]], r["walk"]
         check = check_route(inst, walk)
         assert r["status"] == "ok" and check.valid
         assert r["distance"] == pytest.approx(check.distance) == pytest.approx(walk_length(walk))
@@ -150,8 +150,8 @@ def test_in_process_sweep_rows_are_checked(tmp_path, tiny_set):
         assert r["instance_hash"] == inst.content_hash and r["n_users"] == inst.n_users
         assert r["grid"] == inst.grid_label and r["params"] == "walks=5" and r["distance_kind"] == "grid"
         assert r["wall_s"] > 0 and r["run_key"] == run_key(inst, parse_spec("random:walks=5"), r["seed"])
-        assert "numpy" in json.loads(r["versions"]) and r["host"] and r["created_at"]
-        assert json.loads(r["stats"])["walks"] == 5
+        assert "numpy" in r["versions"] and r["host"] and r["created_at"]
+        assert r["stats"]["walks"] == 5
 
 
 def test_worker_sweep_matches_in_process_sweep(tmp_path, tiny_set):
@@ -180,7 +180,7 @@ def test_deterministic_solver_runs_once_whatever_seeds(tmp_path, tiny_set):
     summary = run_sweep(tiny_set, ["fake-det"], tmp_path / "d.db", seeds=5, workers=0, progress=False)
     rows = stored(tmp_path / "d.db")
     assert summary.planned == 3 and len(rows) == 3 and {r["seed"] for r in rows} == {0}
-    assert all(json.loads(r["stats"]) == {"seed": 0} for r in rows)
+    assert all(r["stats"] == {"seed": 0} for r in rows)
     assert rows[0]["prep_s"] == 0.25 and rows[0]["solve_s"] == 0.5
 
 
@@ -220,7 +220,7 @@ def test_failing_solvers_become_rows_and_the_sweep_goes_on(tmp_path, tiny_set):
         bad = status[(name, "fake-illegal")]
         assert bad["status"] == "invalid" and bad["distance"] is None and bad["claimed_distance"] == 1.0
         assert bad["message"].startswith("route check failed at step 1: illegal move")
-        assert json.loads(bad["walk"]) == [[0, 0], [4, 4]]  # kept for inspection
+        assert bad["walk"] == [[0, 0], [4, 4]]  # kept for inspection
         inc = status[(name, "fake-incomplete")]
         assert inc["status"] == "incomplete" and inc["message"] == "gave up on purpose" and inc["solve_s"] == 0.1
         br = status[(name, "fake-badreturn")]
@@ -249,7 +249,7 @@ def test_grid_only_solver_skipped_on_cost_matrix(tmp_path):
     assert rows["random"]["status"] == "skipped" and "needs a grid instance" in rows["random"]["message"]
     ok = rows["fake-ref"]
     # walk 0 -> 1 -> 0 -> 2: 4 + 2 + 1; distance kind is the matrix's own
-    assert json.loads(ok["walk"]) == [0, 1, 0, 2] and ok["distance"] == 7.0 and ok["distance_kind"] == "matrix"
+    assert ok["walk"] == [0, 1, 0, 2] and ok["distance"] == 7.0 and ok["distance_kind"] == "matrix"
     assert ok["grid"] == "matrix-3" and ok["order"] == "P1 D1"
 
 

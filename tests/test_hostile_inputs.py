@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import REPO, grid_doc, matrix_doc, run_cli, write_json
+from helpers import REPO, grid_doc, matrix_doc, run_cli, write_json
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TOY_TSPPD, run_cli
+from helpers import TOY_TSPPD, run_cli
 
 from lavp_bench.algorithms.sequencing import brute_force_sequence
 from lavp_bench.cli import build_parser, main

@@ -68,7 +68,7 @@ def test_solver_route_checked_against_dp_on_grids():
 
 
 def test_solver_on_cost_matrix(tmp_path):
-    from conftest import make_matrix
+    from helpers import make_matrix
 
     costs = [[0, 2, 9, 4, 5], [2, 0, 3, 8, 6], [9, 3, 0, 1, 7], [4, 8, 1, 0, 2], [5, 6, 7, 2, 0]]
     inst = make_matrix(costs, 0, 4, [(1, 2), (3, 1)])

@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from conftest import make_grid, run_cli
+from helpers import make_grid, run_cli
 
 from lavp_bench.harness.config import load_sweep_config, stored_sweep_config
 from lavp_bench.harness.store import ResultStore
@@ -84,10 +84,10 @@ def test_sweep_without_main_guard_says_what_to_add(tmp_path, tiny_set):
 
 def test_workers_warm_up_before_ready(tmp_path, tiny_set):
     from lavp_bench.harness import ProcessExecutor, run_sweep
-    from lavp_bench.harness.warmup import WARMUP_SPECS, warm_up
+    from lavp_bench.harness.warmup import warm_up, warmup_spec
 
     assert set(warm_up(["random"])) == {"random"} and warm_up(["random"]) == {}  # once per process
-    assert {"exact", "dlaco", "ortools"} <= set(WARMUP_SPECS)
+    assert all(warmup_spec(f) for f in ("exact", "dlaco", "ortools")) and warmup_spec("dqn") is None
     ex = ProcessExecutor(1)
     run_sweep(tiny_set[:2], ["exact"], tmp_path / "r.db", executor=ex, progress=False)
     assert ex.warm_up == ("exact",)  # the families of the sweep

@@ -11,7 +11,7 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
-from conftest import REPO, grid_doc, make_grid, matrix_doc, write_json, write_map
+from helpers import REPO, grid_doc, make_grid, matrix_doc, write_json, write_map
 
 from lavp_bench.model.errors import InstanceError, LavpError
 from lavp_bench.model.instance import (

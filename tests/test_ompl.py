@@ -7,7 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import make_grid, make_matrix
+from helpers import make_grid, make_matrix
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import matrix_doc
+from helpers import matrix_doc
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp

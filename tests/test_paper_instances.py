@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REPO
+from helpers import REPO
 
 from lavp_bench.model.instance import load_instance, load_instances
 from lavp_bench.sets.paper import PAPER_TABLE2, STANDIN_CITY, paper_instances

@@ -5,7 +5,7 @@ the same seed gives the same walk, best-of-K is never worse than its first walk,
 from __future__ import annotations
 
 import pytest
-from conftest import EMPTY5, make_grid, make_matrix
+from helpers import EMPTY5, make_grid, make_matrix
 
 from lavp_bench.model.grid import MOVES
 from lavp_bench.model.route import check_route

@@ -7,7 +7,7 @@ import math
 import re
 
 import pytest
-from conftest import EMPTY5, make_grid, make_matrix
+from helpers import EMPTY5, make_grid, make_matrix
 
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore, gap_pct
 from lavp_bench.reports.build import build_reports

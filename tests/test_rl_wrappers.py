@@ -7,9 +7,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import make_grid
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
+from helpers import make_grid
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import write_map
+from helpers import write_map
 
 from lavp_bench.algorithms.sequencing import dp_memory_bytes, solve_sequence_dp
 from lavp_bench.cli import main

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import matrix_doc
+from helpers import matrix_doc
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import brute_force_sequence
@@ -58,7 +58,7 @@ def test_bad_semantics(edit, field, words):
 
 
 def test_semantics_only_on_matrices():
-    from conftest import grid_doc
+    from helpers import grid_doc
 
     doc = grid_doc(["..", ".."], [0, 0], [1, 1])
     doc["semantics"] = "classic"

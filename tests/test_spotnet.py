@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import REPO, run_cli
+from helpers import REPO, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

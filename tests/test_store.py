@@ -3,11 +3,10 @@ columns (proven / best-known / bound, per distance kind), and refusing every db 
 
 from __future__ import annotations
 
-import json
 import sqlite3
 
 import pytest
-from conftest import EMPTY5, make_grid
+from helpers import EMPTY5, make_grid
 
 from lavp_bench.harness.store import (
     APP_ID,
@@ -79,11 +78,34 @@ def test_values_round_trip_through_sql(tmp_path):
                       commit="abc", proven=True))
         r = s.rows(with_walk=True)[0]
         assert r["distance"] is None  # inf is not a distance
-        assert json.loads(r["stats"]) == {"curve": [1, 2]} and json.loads(r["walk"]) == [[0, 0], [0, 1]]
+        assert r["stats"] == {"curve": [1, 2]} and r["walk"] == [[0, 0], [0, 1]]  # JSON decoded once, here
         assert r["order"] == "P1 D1" and r["commit"] == "abc" and r["proven_optimal"] == 1
         assert "walk" not in s.rows()[0]  # bulky walks only on request
         assert set(s.rows()[0]) == (set(RUN_COLUMNS) - {"walk"}) | set(DERIVED_COLUMNS)
         assert set(REPORT_COLUMNS) <= set(s.rows()[0])
+
+
+def test_json_columns_round_trip_through_the_csv(tmp_path):
+    from lavp_bench.reports.tables import read_csv, write_csv
+
+    stats = {"trace": [[0.1, 5.0]], "method": "dp", "x": None}
+    with ResultStore(tmp_path / "j.db") as s:
+        s.add_run(row(distance=3.0, stats=stats, versions={"numpy": "2"}, created_at="2026-01-01T00:00:00+00:00"))
+        rows = s.rows()
+        raw = s.conn.execute("SELECT stats FROM runs").fetchone()[0]
+    path = write_csv(rows, tmp_path / "runs.csv")
+    assert raw in path.read_text().replace('""', '"')  # the CSV holds the db's own JSON text
+    back = read_csv(path)
+    assert back[0]["stats"] == stats and back[0]["versions"] == {"numpy": "2"} and back[0]["distance"] == 3.0
+
+
+def test_a_json_cell_that_is_not_json_is_one_store_error(tmp_path):
+    with ResultStore(tmp_path / "bad.db") as s:
+        s.add_run(row(distance=1.0, stats={"a": 1}))
+        s.conn.execute("UPDATE runs SET stats = '{not json'")
+        s.conn.commit()
+        with pytest.raises(StoreError, match="column stats .* not JSON"):
+            s.rows()
 
 
 def test_rows_oldest_first_and_delete(tmp_path):

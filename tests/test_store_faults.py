@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import EMPTY5, REPO, make_grid, run_cli
+from helpers import EMPTY5, REPO, make_grid, run_cli
 
 from lavp_bench.harness import store as store_module
 from lavp_bench.harness.store import ResultStore

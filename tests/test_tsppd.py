@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TOY_TSPPD
+from helpers import TOY_TSPPD
 
 from lavp_bench.model.errors import InstanceError
 from lavp_bench.model.instance import load_instance, load_instances

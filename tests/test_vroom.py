@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_grid, matrix_doc
+from helpers import make_grid, matrix_doc
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import solve_sequence_dp

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 from lavp_bench.commands.argtypes import non_negative_int, positive_int
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import LavpError
@@ -43,7 +41,7 @@ def main(args) -> int:
             how = f"seed {best['seed']}" if args.seed is not None or len(mine) == 1 else \
                 f"seed {best['seed']}, shortest of {len(mine)} ok runs"
             label = f"{solver_label(best)} ({best['distance']:.3f}, {how})"
-            routes[label] = json.loads(best["walk"])
+            routes[label] = best["walk"]
             orders[label] = best.get("order") or ""
             print(f"{solver_label(best)}: drawing {how}, distance {best['distance']:.3f}")
     print(f"wrote {draw_instance(inst, args.out, routes=routes, orders=orders, dpi=args.dpi)}")

@@ -5,7 +5,6 @@ first run (:mod:`lavp_bench.harness.warmup`)."""
 
 from __future__ import annotations
 
-import csv
 import statistics
 import time
 from collections import defaultdict
@@ -21,10 +20,10 @@ from lavp_bench.harness import SweepSummary, make_executor, run_sweep
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance
-from lavp_bench.model.solver import parse_spec
+from lavp_bench.model.solver import get_solver_class, parse_spec
 from lavp_bench.reports.headers import commit_label, machine
 from lavp_bench.reports.stats import fmt, fmt_s, mean
-from lavp_bench.reports.tables import solver_label
+from lavp_bench.reports.tables import solver_label, write_table_csv  # noqa: F401 (the experiments' CSV writer)
 from lavp_bench.sets.generate import draw_instance
 
 REPO = Path(__file__).resolve().parents[2]
@@ -207,28 +206,14 @@ _LABEL_CACHE: dict[tuple[str, str], str] = {}
 
 
 def setting_label(solver: str, params: str | None) -> str:
-    """A readable name for a solver configuration: ``ortools routing 5 s``, ``ortools cpsat 10 s``,
-    ``exact branch-and-cut (no cuts) 60 s``, ``dlaco (paper defaults)``, ``dlaco paths=exact``; otherwise ``solver[:params]``."""
+    """A readable name for a solver configuration, as its class says (``Solver.label``):
+    ``ortools routing 5 s``, ``exact branch-and-cut (no cuts) 60 s``, ``dlaco (paper defaults)``; by
+    default ``solver[:params]`` (an absolute path among the params shortened as in every report)."""
     key = (solver, params or "")
-    if key in _LABEL_CACHE:
-        return _LABEL_CACHE[key]
-    label = solver_label({"solver": solver, "params": params})
-    if solver == "ortools":
-        o = parse_spec(label).build().options
-        rest = ",".join(p for p in (params or "").split(",") if p and not p.startswith(("engine=", "time_limit=")))
-        label = f"ortools {o.engine} {o.time_limit:g} s" + (f" ({rest})" if rest else "")
-    elif solver == "exact" and "method=" in (params or ""):
-        o = parse_spec(label).build().options
-        rest = ",".join(p for p in (params or "").split(",")
-                        if p and not p.startswith(("method=", "time_limit=", "cuts=")))
-        label = (f"exact {o.method}" + ("" if o.cuts else " (no cuts)")
-                 + (f" {o.time_limit:g} s" if o.time_limit is not None else "") + (f" ({rest})" if rest else ""))
-    elif solver == "dlaco" and not params:
-        label = "dlaco (paper defaults)"
-    elif solver == "dlaco":
-        label = f"dlaco {params}"
-    _LABEL_CACHE[key] = label
-    return label
+    if key not in _LABEL_CACHE:
+        shown = solver_label({"solver": solver, "params": params}).partition(":")[2]
+        _LABEL_CACHE[key] = get_solver_class(solver).label(shown)
+    return _LABEL_CACHE[key]
 
 
 def row_label(row: dict[str, Any]) -> str:
@@ -296,15 +281,6 @@ def mean_series(rows: list[dict[str, Any]], xkey: Callable[[dict], float], ykey:
             if y is not None:
                 acc[row_label(r)][xkey(r)].append(y)
     return {label: {x: statistics.fmean(v) for x, v in xs.items()} for label, xs in acc.items()}
-
-
-def write_table_csv(path: Path, header: Sequence[str], table: Sequence[Sequence[Any]]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        w.writerows(table)
-    return path
 
 
 def bench_meta(result: BenchResult, start: dict[str, Any], t0: float, rows: list[dict]) -> dict[str, Any]:

@@ -238,7 +238,7 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
     written["exact_heuristics.csv"] = write_table_csv(out / "exact_heuristics.csv", hh, ht)
     written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     traces = [{"instance": r["instance"], "n_users": r["n_users"], "solver": row_label(r),
-               "trace": json.loads(r["stats"]).get("trace") if r.get("stats") else None}
+               "trace": (r.get("stats") or {}).get("trace")}
               for r in sorted(rows, key=run_order) if r["solver"] == "exact"]
     (out / "exact_traces.json").write_text(json.dumps(traces, separators=(",", ":")) + "\n")
     written["exact_traces.json"] = out / "exact_traces.json"

@@ -11,7 +11,6 @@ measured). An interrupted reproduce resumes: the sweep skips stored runs.
 from __future__ import annotations
 
 import csv
-import json
 import statistics
 import time
 from dataclasses import dataclass
@@ -180,7 +179,7 @@ def _fig4(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     """DQN accumulated reward per episode, on the Fig. 5(a) stand-in-map case (first seed)."""
     inst = next(i for i in groups["fig5"] if i.name == "fig5a-city")
     runs = sorted((r for r in _runs(rows, inst, "dqn") if r.get("stats")), key=lambda r: r["seed"])
-    rewards = json.loads(runs[0]["stats"]).get("episode_rewards", []) if runs else []
+    rewards = runs[0]["stats"].get("episode_rewards", []) if runs else []
     csv_path = out / "fig4.csv"
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
@@ -200,9 +199,9 @@ def _routes(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
             mine = _ok(rows, inst, solver)
             if mine:
                 best = min(mine, key=lambda r: r["distance"])
-                routes[f"{label} ({best['distance']:.3f})"] = json.loads(best["walk"])
+                routes[f"{label} ({best['distance']:.3f})"] = best["walk"]
             if exact:
-                routes[f"exact optimum ({exact[0]['distance']:.3f})"] = json.loads(exact[0]["walk"])
+                routes[f"exact optimum ({exact[0]['distance']:.3f})"] = exact[0]["walk"]
             name = f"{fig}_{case}_{map_tag}.png"
             written[name] = draw_instance(inst, out / name, routes=routes,
                                           title=f"Fig. {fig[-1]}({case}): {label} route, {inst.meta['map']}")
@@ -215,7 +214,7 @@ def _pair_check(rows: list[dict], groups: dict) -> tuple[int, int]:
     for inst in groups["fig5"]:
         exact = shortest_paths(inst).dist
         for r in _runs(rows, inst, "dlaco"):
-            ant = json.loads(r["stats"] or "{}").get("ant_dist") or []  # None where no colony ran
+            ant = (r["stats"] or {}).get("ant_dist") or []  # None where no colony ran
             for i, row in enumerate(ant):
                 for j, d in enumerate(row):
                     if d is not None and i != j:

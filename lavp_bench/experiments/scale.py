@@ -379,8 +379,7 @@ def _ompl_note(srows: list[dict]) -> str:
         by[_side(r)].append(r)
     parts = []
     for side in sorted(by):
-        stats = [json.loads(r["stats"]) if isinstance(r.get("stats"), str) else (r.get("stats") or {})
-                 for r in by[side]]
+        stats = [r.get("stats") or {} for r in by[side]]
         direct = sum(s.get("n_direct", 0) for s in stats)
         pairs = sum(s.get("n_pairs", 0) for s in stats)
         ok = sum(r["status"] == "ok" for r in by[side])

@@ -166,8 +166,7 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
     ]
     if proven_ex:
         slow = max(proven_ex, key=lambda r: r["solve_s"] or 0.0)
-        stats = slow.get("stats") or {}
-        method = (json.loads(stats) if isinstance(stats, str) else stats).get("method", "exact")
+        method = (slow.get("stats") or {}).get("method", "exact")
         summary.append(f"- Slowest exact run: {slow['instance']} (N={slow['n_users']}, {method}) {slow['solve_s']:.3g} s.")
     for lb in others:
         gaps = [r["gap_pct"] for r in rows if row_label(r) == lb and r["status"] == "ok" and r.get("gap_pct") is not None]

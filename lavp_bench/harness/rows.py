@@ -13,20 +13,21 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.harness.record import RunRecord
 from lavp_bench.harness.tasks import Outcome, RunTask
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import SolverOutput, get_solver_class
 
 
-def make_row(task: RunTask, outcome: Outcome) -> dict[str, Any]:
-    """The run row for one outcome; the walk is replayed by the route check here."""
+def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
+    """The run record for one outcome; the walk is replayed by the route check here."""
     inst, out = task.instance, outcome.output
     cls = get_solver_class(task.spec.name)
-    row: dict[str, Any] = {
+    row: RunRecord = {
         "instance": inst.name, "instance_hash": inst.content_hash, "n_users": inst.n_users, "grid": inst.grid_label,
         "solver": task.spec.name, "params": task.spec.params_str, "seed": task.seed,
-        "is_reference": bool(getattr(cls, "reference", False)), "wall_s": outcome.wall_s,
+        "is_reference": cls.reference, "wall_s": outcome.wall_s,
         "versions": outcome.versions or versions(), "commit": git_commit(), "host": outcome.host or host_label(),
         "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds"), "run_key": task.key,
         "distance_kind": "grid" if inst.is_grid else "matrix",

@@ -22,39 +22,32 @@ import math
 import os
 import sqlite3
 import time
+import typing
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
+from lavp_bench.harness.record import (
+    DERIVED_COLUMNS,  # noqa: F401 (re-exported: the store's columns)
+    JSON_COLUMNS,
+    REPORT_COLUMNS,  # noqa: F401
+    RUN_COLUMNS,
+    SQL_TYPES,
+    RunRecord,
+    decode_json,
+    encode_json,
+)
 from lavp_bench.model.errors import StoreError
 from lavp_bench.model.instance import Instance, parse_instance
 
 SCHEMA_VERSION = 1
 APP_ID = "lavp-bench"
 
-#: Columns of the ``runs`` table, in report order (``order`` is stored as ``event_order``).
-RUN_COLUMNS = (
-    "instance", "instance_hash", "n_users", "grid", "solver", "params", "seed", "status",
-    "distance", "distance_kind", "claimed_distance", "bound", "proven_optimal", "is_reference",
-    "prep_s", "solve_s", "wall_s", "order", "wait_mean", "wait_max", "ride_mean", "ride_max",
-    "message", "stats", "walk", "versions", "commit", "host", "created_at", "run_key",
-)
-#: Columns computed when reading (see module docstring).
-DERIVED_COLUMNS = ("optimum", "optimum_kind", "gap_pct", "gap_bound_pct")
-#: The per-run CSV's columns (reports and ``check`` baselines), without the bulky walk.
-REPORT_COLUMNS = (
-    "instance", "instance_hash", "n_users", "grid", "solver", "params", "seed", "status",
-    "distance", "distance_kind", "optimum", "optimum_kind", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s",
-    "wall_s", "order", "wait_mean", "wait_max", "ride_mean", "ride_max", "message", "stats",
-    "versions", "commit", "host", "created_at",
-)
-
+# The columns (RUN_COLUMNS, DERIVED_COLUMNS, REPORT_COLUMNS) are declared once, in harness/record.py.
 _SQL_NAME = {"order": "event_order", "commit": "commit_id"}
-_TYPES = {"n_users": "INTEGER", "seed": "INTEGER", "proven_optimal": "INTEGER", "is_reference": "INTEGER",
-          **{c: "REAL" for c in ("distance", "claimed_distance", "bound", "prep_s", "solve_s", "wall_s",
-                                 "wait_mean", "wait_max", "ride_mean", "ride_max")}}
+_TYPES = SQL_TYPES
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS instances (
@@ -292,7 +285,7 @@ class ResultStore:
                 (instance.content_hash, instance.name, instance.n_users, instance.grid_label, instance.source,
                  json.dumps(instance.to_dict(), separators=(",", ":"))))
 
-    def add_run(self, row: dict[str, Any]) -> bool:
+    def add_run(self, row: RunRecord) -> bool:
         """Insert one run row and commit. Returns False if a row with its ``run_key`` already exists."""
         values = [_to_sql(row.get(c)) for c in RUN_COLUMNS]
         cols = ", ".join(_SQL_NAME.get(c, c) for c in RUN_COLUMNS)
@@ -333,8 +326,9 @@ class ResultStore:
         with self._guard("reading instances"):
             return list(self.conn.execute("SELECT hash, name FROM instances ORDER BY name"))
 
-    def rows(self, *, with_walk: bool = False) -> list[dict[str, Any]]:
-        """All runs, oldest first, as dicts with the derived reference columns filled in.
+    def rows(self, *, with_walk: bool = False) -> list[RunRecord]:
+        """All runs, oldest first, as :class:`RunRecord` dicts with the derived reference columns filled
+        in and the JSON columns (``stats``, ``walk``, ``versions``) decoded.
 
         A cell of the wrong type (a db edited by hand or damaged) is a :class:`StoreError`, not a
         ``TypeError`` in some report later.
@@ -343,14 +337,21 @@ class ResultStore:
         sql_cols = ", ".join(_SQL_NAME.get(c, c) for c in cols)
         with self._guard("reading runs"):
             raw = self.conn.execute(f"SELECT id, {sql_cols} FROM runs ORDER BY id").fetchall()
-        rows = []
+        rows: list[RunRecord] = []
         for r in raw:
-            row = dict(zip(cols, r[1:]))
+            row: dict[str, Any] = dict(zip(cols, r[1:]))
             for c, v in row.items():
                 if not _type_ok(c, v):
                     raise StoreError(f"{self.path}: run {r[0]} column {c} holds {repr(v)[:40]}, not "
                                      f"{_EXPECTED.get(_TYPES.get(c, 'TEXT'))}: the db was edited or damaged")
-            rows.append(row)
+            for c in JSON_COLUMNS:
+                if c in row:
+                    try:
+                        row[c] = decode_json(row[c])
+                    except ValueError:
+                        raise StoreError(f"{self.path}: run {r[0]} column {c} holds {row[c][:40]!r}, not JSON: "
+                                         "the db was edited or damaged") from None
+            rows.append(typing.cast(RunRecord, row))
         return add_reference_columns(rows)
 
 
@@ -370,7 +371,7 @@ def _type_ok(column: str, value: Any) -> bool:
     return isinstance(value, str)
 
 
-def add_reference_columns(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def add_reference_columns(rows: list[RunRecord]) -> list[RunRecord]:
     """Fill ``optimum``, ``optimum_kind``, ``gap_pct`` and ``gap_bound_pct`` per (instance hash, distance kind).
 
     - ``proven``: a reference run proved its distance optimal (the exact DP, CP-SAT OPTIMAL, ...).
@@ -418,7 +419,7 @@ def gap_pct(distance: float | None, optimum: float | None) -> float | None:
 
 def _to_sql(v: Any) -> Any:
     if isinstance(v, (dict, list, tuple)):
-        return json.dumps(v, separators=(",", ":"))
+        return encode_json(v)
     if isinstance(v, bool):
         return int(v)
     if isinstance(v, float) and not math.isfinite(v):

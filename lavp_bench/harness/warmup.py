@@ -9,21 +9,21 @@ import time
 from collections.abc import Iterable
 
 from lavp_bench.harness.tasks import RunTask, ensure_solver, execute
-from lavp_bench.model.instance import parse_instance
-from lavp_bench.model.solver import parse_spec
-
-#: A cheap spec per family that touches the same kernels as a real run. Families not listed are only
-#: imported (``dqn`` trains per instance: a warm-up would cost seconds and warm nothing useful).
-WARMUP_SPECS = {
-    "exact": "exact", "ortools": "ortools:time_limit=0.05", "visibility": "visibility", "ompl": "ompl:time=0.01",
-    "dlaco": "dlaco:ants=2,iterations=1,sequence_ants=2,sequence_iterations=1", "random": "random:walks=2",
-    "insertion": "insertion", "vroom": "vroom", "spotnet": "spotnet:augment=1,samples=0",
-}
+from lavp_bench.model.instance import Instance, parse_instance
+from lavp_bench.model.solver import get_solver_class, parse_spec
 
 _DONE: set[str] = set()
 
 
-def _tiny():
+def warmup_spec(family: str) -> str | None:
+    """The warm-up spec the solver class declares (``Solver.warmup``), or None: import only."""
+    options = get_solver_class(family).warmup
+    if options is None:
+        return None
+    return f"{family}:{options}" if options else family
+
+
+def _tiny() -> Instance:
     return parse_instance({"format": "lavp-instance/1", "name": "warm-up",
                            "grid": {"cells": ["....", ".#..", "....", "...."]}, "corner_cutting": False,
                            "start": [0, 0], "car_park": [3, 3], "users": [{"pickup": [0, 3], "dropoff": [3, 0]}]})
@@ -41,9 +41,10 @@ def warm_up(families: Iterable[str]) -> dict[str, float]:
         t0 = time.perf_counter()
         try:
             ensure_solver(fam, None)
-            if fam in WARMUP_SPECS:
+            spec = warmup_spec(fam)
+            if spec is not None:
                 inst = inst or _tiny()
-                execute(RunTask(inst, parse_spec(WARMUP_SPECS[fam]), 0), None)
+                execute(RunTask(inst, parse_spec(spec), 0), None)
         except Exception:
             pass
         took[fam] = time.perf_counter() - t0

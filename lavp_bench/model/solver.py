@@ -60,7 +60,19 @@ class SolverOutput:
 
 
 class Solver(ABC):
-    """Base class of every solver. Subclasses set the class variables and implement :meth:`solve`."""
+    """Base class of every solver. Subclasses set the class variables and implement :meth:`solve`.
+
+    Everything the harness, the experiments, the reports and the regression sweep need to know
+    about a solver is declared here, with a default, so a plug-in gets all of it:
+
+    - what it applies to: ``needs_grid`` and :meth:`skip` (``applies_to`` asks both);
+    - its warm-up: ``warmup`` (options of a cheap run on a tiny instance, or None: import only);
+    - its display label from its options: :meth:`label`;
+    - its regression: ``regression_specs`` (the options it runs with in the project's regression
+      sweep) and ``regression_tolerance`` (how far its distances may rise against the baseline);
+    - its look in figures: ``colour`` (its plain label's colour) and ``marks_optimum`` (its plain
+      runs are the optimum: listed first, drawn dashed).
+    """
 
     name: ClassVar[str]
     description: ClassVar[str] = ""
@@ -68,6 +80,20 @@ class Solver(ABC):
     needs_grid: ClassVar[bool] = True  # skipped on cost-matrix instances
     reference: ClassVar[bool] = False  # its runs define the optimum / best-known value of an instance
     resources: ClassVar[dict[str, float]] = {"num_cpus": 1}  # what one run needs (Ray task options)
+    #: Options (``key=value,...``; "" = the defaults) of a cheap run on a tiny grid instance that
+    #: touches the same kernels as a real run, solved once per worker before it reports ready so
+    #: compilation and lazy imports are never timed; None: the worker only imports the solver.
+    warmup: ClassVar[str | None] = None
+    #: Options of each run of this solver in the regression sweep (``results/baseline/sweep.sh``);
+    #: empty: not part of the regression.
+    regression_specs: ClassVar[tuple[str, ...]] = ()
+    #: How far its checked distance may rise above the baseline value in ``lavp-bench check``
+    #: (``2%``, ``0.5``, ``2%+0.5``, ``exact``; see :func:`lavp_bench.reports.regression.parse_tolerance`).
+    regression_tolerance: ClassVar[str] = "exact"
+    #: Colour (``#rrggbb``) of its plain label in every figure; None: a free colour.
+    colour: ClassVar[str | None] = None
+    #: Its plain runs are the optimum of what they solve: first in legends and tables, dashed in Fig. 7.
+    marks_optimum: ClassVar[bool] = False
 
     @dataclass
     class Options:
@@ -81,6 +107,21 @@ class Solver(ABC):
         if self.needs_grid and not instance.is_grid:
             return f"{self.name} needs a grid instance; {instance.name} is a cost matrix"
         return None
+
+    def applies_to(self, instance: Instance) -> bool:
+        """Whether this solver runs on ``instance`` (else its run is recorded as ``skipped``)."""
+        return self.skip(instance) is None
+
+    @classmethod
+    def label(cls, params: str) -> str:
+        """A readable name of the configuration with ``params`` (canonical ``key=value,...``, as in the
+        runs' ``params`` column) for the experiments' tables: ``name`` or ``name:params`` by default."""
+        return f"{cls.name}:{params}" if params else cls.name
+
+    @classmethod
+    def options_of(cls, params: str) -> Any:
+        """The ``Options`` instance that ``params`` (``key=value,...``) stands for."""
+        return cls.Options(**dict(_parse_params(cls, cls.name, params, params)))
 
     @abstractmethod
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
@@ -118,6 +159,11 @@ def parse_spec(text: str) -> SolverSpec:
     """Parse ``name`` or ``name:key=value,key=value`` against the solver's ``Options``."""
     name, _, rest = text.strip().partition(":")
     cls = get_solver_class(name)
+    return SolverSpec(name, _parse_params(cls, name, rest, text))
+
+
+def _parse_params(cls: type[Solver], name: str, rest: str, text: str) -> tuple[tuple[str, Any], ...]:
+    """The typed options of ``rest`` (``key=value,...``) that differ from the defaults, sorted."""
     fields = {f.name: f for f in dataclasses.fields(cls.Options)}
     hints = typing.get_type_hints(cls.Options)
     defaults = cls.Options()
@@ -136,8 +182,7 @@ def parse_spec(text: str) -> SolverSpec:
         cls.Options(**params)  # let the Options dataclass validate value ranges itself
     except (ValueError, TypeError) as e:
         raise SolverSpecError(f"solver spec {text!r}: {e}") from None
-    kept = tuple(sorted((k, v) for k, v in params.items() if v != getattr(defaults, k)))
-    return SolverSpec(name, kept)
+    return tuple(sorted((k, v) for k, v in params.items() if v != getattr(defaults, k)))
 
 
 def _convert(raw: str, hint: Any, what: str) -> Any:
@@ -228,6 +273,15 @@ def _entry_points() -> dict[str, Any]:
 def solver_names() -> list[str]:
     """Names of all available solvers (entry points plus in-process registrations), sorted."""
     return sorted(set(_entry_points()) | set(_REGISTRY))
+
+
+def regression_specs() -> list[str]:
+    """The specs of the regression sweep: every registered solver's ``regression_specs``, by name."""
+    out = []
+    for name in solver_names():
+        cls = get_solver_class(name)
+        out += [f"{name}:{o}" if o else name for o in cls.regression_specs]
+    return out
 
 
 def get_solver_class(name: str) -> type[Solver]:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from lavp_bench.reports.frame import runs_frame
-from lavp_bench.reports.style import legend_outside, pyplot, style_for
+from lavp_bench.reports.style import label_order, legend_outside, pyplot, style_for
 from lavp_bench.reports.tables import DISTANCE_KIND_NOTE
 
 #: Solver times below this count as this (a ratio of two 0.0 s runs is 1, not undefined).
@@ -69,7 +69,7 @@ def performance_profile_figure(rows, metric: str = "distance", *, kind: str = "g
     tau_max = max(tau_max, 1.05)
     fig, ax = plt.subplots(figsize=(7.2, 4.2))
     n = len(ratios)
-    labels = sorted(ratios.columns, key=lambda s: (s != "exact", s))
+    labels = label_order(ratios.columns)
     for label in labels:
         r = np.sort(ratios[label].to_numpy())
         xs = np.concatenate([[1.0], r[np.isfinite(r)], [tau_max]])
@@ -118,7 +118,7 @@ def gap_time_figure(rows, *, kind: str = "grid", styles: dict | None = None, tit
         return None
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.2, 4.2))
-    labels = sorted(df["label"].unique(), key=lambda s: (s != "exact", s))
+    labels = label_order(df["label"].unique())
     for label in labels:
         d = df[df["label"] == label]
         st = style_for(styles, label)

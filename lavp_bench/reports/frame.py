@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
+from lavp_bench.reports.style import label_order
 from lavp_bench.reports.tables import solver_label
 
 _INTS = ("n_users", "seed")
@@ -40,15 +41,6 @@ def _pd():
     return pd
 
 
-def _load(v: Any) -> Any:
-    if isinstance(v, str) and v[:1] in "{[":
-        try:
-            return json.loads(v)
-        except ValueError:
-            return v
-    return v
-
-
 def runs_frame(rows: Sequence[dict[str, Any]], *, with_walk: bool = False):
     """The DataFrame of run rows as :meth:`ResultStore.rows` returns them (see the module docstring)."""
     pd = _pd()
@@ -57,10 +49,8 @@ def runs_frame(rows: Sequence[dict[str, Any]], *, with_walk: bool = False):
     stat_keys: dict[str, None] = {}
     for r in rows:
         rec = {c: r.get(c) for c in cols if c not in ("label", "time_s", "trace")}
-        for c in _JSON:
-            rec[c] = _load(rec[c]) or None
-        if with_walk:
-            rec["walk"] = _load(rec["walk"])
+        for c in _JSON:  # decoded by the store (or read_csv); {} shows as None
+            rec[c] = rec[c] or None
         stats = rec["stats"] if isinstance(rec["stats"], dict) else {}
         rec["label"] = solver_label(r)  # the tables' and figures' label, so styles and legends agree
         rec["time_s"] = None if r.get("prep_s") is None and r.get("solve_s") is None else \
@@ -192,7 +182,7 @@ def table2_frame(df, kind: str = "grid"):
     time = ok.pivot_table(index=["instance", "instance_hash"], columns="label", values="time_s", aggfunc="mean")
     first_status = df.groupby(["instance", "instance_hash", "label"])["status"].first().astype(str).unstack()
     out = base
-    for label in sorted(df["label"].unique(), key=lambda s: (s != "exact", s)):
+    for label in label_order(df["label"].unique()):
         d = dist[label] if label in dist else pd.Series(dtype=float)
         st = first_status[label] if label in first_status else pd.Series(dtype=str)
         out[f"{label} distance"] = d.reindex(out.index).astype(object).where(d.reindex(out.index).notna(),

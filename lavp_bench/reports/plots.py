@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.reports.style import legend_outside, pyplot, save, solver_styles, style_for
+from lavp_bench.reports.style import label_order, legend_outside, marks_optimum, pyplot, save, solver_styles, style_for
 from lavp_bench.reports.tables import DISTANCE_KIND_NOTE, solver_label
 
 __all__ = ["distance_by_users", "distance_vs_users_figure", "line_plot", "plot_distance_vs_users",
@@ -83,13 +83,13 @@ def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", 
     """Fig. 7 as a figure (None if nothing to plot): mean checked distance vs N, one series per
     solver; error bars = ±1 population std over the instances of that N (each instance: the mean
     over its seeds; no bar where there is one instance). Series are offset sideways so coinciding
-    ones (exact, DL-ACO, OR-Tools at the optimum) stay visible, with distinct open markers."""
+    ones (several solvers at the optimum) stay visible, with distinct open markers."""
     data = distance_by_users(rows, kind)
     if not data:
         return None
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.8, 4.5))
-    labels = sorted(data, key=lambda s: (s != "exact", s))
+    labels = label_order(data)
     styles = styles or solver_styles(labels)
     width = 0.32  # total sideways spread in units of N
     for k, label in enumerate(labels):
@@ -99,8 +99,8 @@ def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", 
         off = (k - (len(labels) - 1) / 2) * (width / max(1, len(labels) - 1)) if len(labels) > 1 else 0.0
         st = style_for(styles, label)
         ax.errorbar([n + off for n in ns], means, yerr=sds, capsize=3, color=st["color"], marker=st["marker"],
-                    linestyle="--" if label == "exact" else st["linestyle"], mfc="none", ms=6, lw=1.3,
-                    label=label + (" (optimum)" if label == "exact" else ""))
+                    linestyle="--" if marks_optimum(label) else st["linestyle"], mfc="none", ms=6, lw=1.3,
+                    label=label + (" (optimum)" if marks_optimum(label) else ""))
     ax.set_xlabel("number of users N (series offset sideways for legibility)")
     ax.set_ylabel(DISTANCE_KIND_NOTE.get(kind, "distance") + " (cells)" * (kind == "grid"))
     everything = [d for per_n in data.values() for ds in per_n.values() for d in ds if d > 0]

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lavp_bench.model.errors import LavpError
+from lavp_bench.model.solver import Solver, get_solver_class
 from lavp_bench.reports.tables import markdown_table, solver_label
 
 #: Absolute slack of an "exact" distance comparison (floating-point sums of 1 and sqrt 2).
@@ -119,9 +120,9 @@ def parse_tolerances(items: Iterable[str]) -> dict[str, Tolerance]:
 def tolerance_for(solver: str, tolerances: Mapping[str, Tolerance] | None = None) -> tuple[Tolerance, str]:
     """A solver's tolerance and where it came from.
 
-    Order: ``tolerances[solver]``, then ``tolerances["*"]``, then the solver class's own
-    ``regression_tolerance`` attribute (a string as :func:`parse_tolerance` reads it, for solvers
-    whose results are known to vary across machines), then exact.
+    Order: ``tolerances[solver]``, then ``tolerances["*"]``, then the solver class's declared
+    ``Solver.regression_tolerance`` (for solvers whose results are known to vary across machines;
+    ``exact`` unless it says otherwise), then exact for a solver this install lacks.
     """
     tolerances = tolerances or {}
     if solver in tolerances:
@@ -129,15 +130,14 @@ def tolerance_for(solver: str, tolerances: Mapping[str, Tolerance] | None = None
     if "*" in tolerances:
         return tolerances["*"], "--tolerance *"
     cls = _solver_class(solver)
-    own = getattr(cls, "regression_tolerance", None) if cls is not None else None
-    if own is not None:
-        return (own if isinstance(own, Tolerance) else parse_tolerance(str(own))), "solver default"
+    if cls is not None:
+        own = parse_tolerance(cls.regression_tolerance)
+        if not own.exact:
+            return own, "solver default"
     return EXACT, "default"
 
 
-def _solver_class(name: str):
-    from lavp_bench.model.solver import get_solver_class
-
+def _solver_class(name: str) -> type[Solver] | None:
     try:
         return get_solver_class(name)
     except Exception:  # a baseline may name a solver this install lacks; its runs then show as missing
@@ -158,7 +158,7 @@ def is_proven_reference(row: Mapping[str, Any]) -> bool:
     ref = row.get("is_reference")
     if ref is None:  # CSV rows have no is_reference column: ask the solver class
         cls = _solver_class(row["solver"])
-        ref = bool(getattr(cls, "reference", False)) if cls is not None else False
+        ref = cls.reference if cls is not None else False
     if not ref:
         return False
     if row.get("proven_optimal") is not None:

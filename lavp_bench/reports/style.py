@@ -6,22 +6,20 @@ from __future__ import annotations
 import io
 import zlib
 from collections.abc import Iterable
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
+
+from lavp_bench.model.errors import SolverSpecError
+from lavp_bench.model.solver import Solver, get_solver_class
 
 #: Figure formats ``--format`` offers.
 FORMATS = ("png", "svg", "pdf")
 #: Default resolution of raster output (PNG): publication quality.
 DEFAULT_DPI = 200
 
-#: Fixed colours of the solver families (Okabe-Ito and tab10 picks, colour-blind safe), so a
-#: solver has the same colour in every figure of every report.
-FAMILY_COLOURS = {
-    "exact": "#000000", "ortools": "#0072B2", "dlaco": "#E69F00", "dqn": "#009E73", "random": "#999999",
-    "ompl": "#CC79A7", "visibility": "#8C564B",
-}
-#: Colours for labels beyond the families (variants such as ``dlaco:paths=exact``): distinct
-#: from the family colours and from each other.
+#: Colours for labels beyond the families' own (``Solver.colour``; variants such as
+#: ``dlaco:paths=exact``): distinct from the family colours and from each other.
 EXTRA_COLOURS = ("#D62728", "#9467BD", "#17BECF", "#BCBD22", "#56B4E9", "#393B79", "#637939", "#8C6D31", "#843C39",
                  "#E377C2", "#7F7F7F", "#2CA02C", "#FF7F0E", "#1F77B4", "#D55E00", "#F0E442")
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h", "*", "p")
@@ -42,22 +40,47 @@ def _family(label: str) -> str:
     return label.split(":", 1)[0].split(" ", 1)[0]
 
 
+@lru_cache(maxsize=None)
+def _solver_class(family: str) -> type[Solver] | None:
+    try:
+        return get_solver_class(family)
+    except SolverSpecError:  # a label of no installed solver (a plug-in's old runs): no own colour
+        return None
+
+
+def family_colour(family: str) -> str | None:
+    """The colour a solver family declares (``Solver.colour``), or None."""
+    cls = _solver_class(family)
+    return cls.colour if cls is not None else None
+
+
+def marks_optimum(label: str) -> bool:
+    """Whether ``label`` is the plain label of a solver whose runs are the optimum (``Solver.marks_optimum``)."""
+    cls = _solver_class(label) if label == _family(label) and ":" not in label else None
+    return cls is not None and cls.marks_optimum
+
+
+def label_order(labels: Iterable[str]) -> list[str]:
+    """Labels sorted for legends and tables: the optimum's plain label first, then by name."""
+    return sorted(labels, key=lambda s: (not marks_optimum(s), s))
+
+
 def solver_styles(labels: Iterable[str]) -> dict[str, dict[str, Any]]:
     """``label -> {"color", "marker", "linestyle"}``: stable for a given label set, one colour per
     label. A family's plain label (``dlaco``) gets the family colour; other labels get the next free
     colour of :data:`EXTRA_COLOURS` in sorted order. Markers and line styles differ between labels
     too, so series that lie on top of each other stay distinguishable in print."""
-    labels = sorted(set(labels), key=lambda s: (s != "exact", s))
+    labels = label_order(set(labels))
     # each family's colour goes to its plain label (``dlaco``), else to its first label in sorted order
     owner: dict[str, str] = {}
     for label in sorted(labels, key=lambda s: (s != _family(s), s)):
         owner.setdefault(_family(label), label)
-    used = {FAMILY_COLOURS[f] for f, lab in owner.items() if f in FAMILY_COLOURS}
+    used = {c for c in map(family_colour, owner) if c is not None}
     out: dict[str, dict[str, Any]] = {}
     extra = iter(c for c in EXTRA_COLOURS if c not in used)
     for i, label in enumerate(labels):
         fam = _family(label)
-        colour = FAMILY_COLOURS.get(fam) if owner.get(fam) == label else None
+        colour = family_colour(fam) if owner.get(fam) == label else None
         if colour is None:
             colour = next(extra, None) or EXTRA_COLOURS[zlib.crc32(label.encode()) % len(EXTRA_COLOURS)]
         out[label] = {"color": colour, "marker": MARKERS[i % len(MARKERS)],

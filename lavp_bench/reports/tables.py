@@ -10,12 +10,21 @@ from __future__ import annotations
 import csv
 import io
 import math
+import typing
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.harness.store import REPORT_COLUMNS
+from lavp_bench.harness.record import (
+    FLOAT_COLUMNS,
+    INT_COLUMNS,
+    JSON_COLUMNS,
+    REPORT_COLUMNS,
+    RunRecord,
+    decode_json,
+    encode_json,
+)
 from lavp_bench.model.reading import read_text
 from lavp_bench.reports.stats import fmt, fmt_time, mean
 
@@ -49,28 +58,37 @@ def _short_path(item: str) -> str:
     return f"{key}={Path(value).name}#{digest}"
 
 
-def write_csv(rows: Iterable[dict[str, Any]], path: str | Path, columns: Sequence[str] = REPORT_COLUMNS) -> Path:
-    """The per-run CSV (one row per run, ``REPORT_COLUMNS``); floats in full precision."""
+def write_csv(rows: Iterable[Mapping[str, Any]], path: str | Path, columns: Sequence[str] = REPORT_COLUMNS) -> Path:
+    """The per-run CSV (one row per run, ``REPORT_COLUMNS``); floats in full precision, JSON columns
+    (``stats``, ``versions``) as the compact JSON text the db holds."""
+    return write_table_csv(path, columns, ([_csv_cell(k, r.get(k)) for k in columns] for r in rows))
+
+
+def _csv_cell(column: str, value: Any) -> Any:
+    if value is None:
+        return ""
+    return encode_json(value) if column in JSON_COLUMNS else value
+
+
+def write_table_csv(path: str | Path, header: Sequence[str], table: Iterable[Sequence[Any]]) -> Path:
+    """Write a CSV table (the one CSV writer: per-run CSVs, summaries, the experiments' tables)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r[k]) for k in columns})
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(table)
     return path
 
 
-def read_csv(path: str | Path) -> list[dict[str, Any]]:
-    """Read a per-run CSV back, with numbers as numbers and empty cells as None.
+def read_csv(path: str | Path) -> list[RunRecord]:
+    """Read a per-run CSV back, with numbers as numbers, JSON columns decoded and empty cells as None.
 
     Raises :class:`~lavp_bench.model.errors.LavpError` on an unreadable file and ``ValueError``
     naming the row and column of a cell that is not a finite number where one belongs.
     """
-    ints = {"n_users", "seed"}
-    floats = {"distance", "optimum", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s", "wall_s",
-              "wait_mean", "wait_max", "ride_mean", "ride_max"}
-    out = []
+    ints, floats = set(INT_COLUMNS), set(FLOAT_COLUMNS)
+    out: list[RunRecord] = []
     reader = csv.DictReader(io.StringIO(read_text(path, what="CSV file"), newline=""))
     for line, r in enumerate(reader, start=2):
         row: dict[str, Any] = {}
@@ -83,7 +101,12 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
                 raise ValueError(f"line {line} column {k}: {v[:40]!r} is not a number") from None
             if isinstance(row[k], float) and not math.isfinite(row[k]):
                 raise ValueError(f"line {line} column {k}: {v[:40]!r} is not a finite number")
-        out.append(row)
+            if k in JSON_COLUMNS:
+                try:
+                    row[k] = decode_json(v)
+                except ValueError:
+                    raise ValueError(f"line {line} column {k}: {v[:40]!r} is not JSON") from None
+        out.append(typing.cast(RunRecord, row))
     return out
 
 

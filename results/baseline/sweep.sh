@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The project's regression sweep: every solver on the tiny instances in results/baseline/instances,
+# The project's regression sweep: every solver's declared runs on the tiny instances in results/baseline/instances,
 # fixed seeds, small budgets; then `lavp-bench check` against results/baseline/runs.csv.
 #
 #   results/baseline/sweep.sh            # run the sweep into out/regression.db and check it (CI)
@@ -17,18 +17,12 @@ BIN=${BIN:-.venv/bin}
 OUT=${REGRESSION_OUT:-out/regression}
 mode=${1:-check}
 
-SOLVERS=(
-  exact
-  ortools:metaheuristic=GREEDY_DESCENT,time_limit=30
-  ortools:engine=cpsat,time_limit=30
-  visibility
-  random:walks=50
-  dlaco:iterations=3,ants=5,sequence_iterations=5,sequence_ants=5
-  dlaco:paths=exact,sequence=exact
-  ompl:planner=rrtconnect,time=1
-  dqn:preset=small,episodes=1024,time_budget=0,device=cpu,hidden=64-64,batch_size=64,gradient_steps=1,learning_starts=500
-)
-# Solvers whose results are allowed to move a little on another machine (see README.md here).
+# Every registered solver's declared regression runs (Solver.regression_specs), so a plug-in that
+# declares some is swept too; solvers that declare none are named.
+mapfile -t SOLVERS < <("$BIN/python" -c 'from lavp_bench.model.solver import regression_specs as r; print(*r(), sep="\n")')
+"$BIN/python" -c 'from lavp_bench.model.solver import get_solver_class as g, solver_names as n
+print("not in the regression sweep (no Solver.regression_specs):", *[s for s in n() if not g(s).regression_specs] or ["none"])'
+# Tolerances are the solvers' own (Solver.regression_tolerance; see README.md here).
 TOLERANCE=()
 
 mkdir -p "$OUT"

@@ -213,6 +213,14 @@ class DLACOSolver(Solver):
     deterministic = False
     needs_grid = False  # paths=exact also runs on cost-matrix instances; see skip()
     Options = DLACOOptions
+    warmup = "ants=2,iterations=1,sequence_ants=2,sequence_iterations=1"
+    regression_specs = ("iterations=3,ants=5,sequence_iterations=5,sequence_ants=5", "paths=exact,sequence=exact")
+    colour = "#E69F00"
+
+    @classmethod
+    def label(cls, params: str) -> str:
+        """``dlaco (paper defaults)`` or ``dlaco paths=exact``."""
+        return f"dlaco {params}" if params else "dlaco (paper defaults)"
 
     def skip(self, instance: Instance) -> str | None:
         """Ant paths need a grid; with ``paths=exact`` cost-matrix instances are fine too."""

@@ -100,6 +100,10 @@ class DQNSolver(Solver):
     needs_grid = True
     resources = {"num_cpus": 1, "num_gpus": 1}  # a GPU is used when the cluster has one
     Options = _Options  # type: ignore[assignment]
+    # no warm-up: it trains per instance, a warm-up would cost seconds and warm nothing useful
+    regression_specs = ("preset=small,episodes=1024,time_budget=0,device=cpu,hidden=64-64,batch_size=64,"
+                        "gradient_steps=1,learning_starts=500",)
+    colour = "#009E73"
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         opts = self.options

@@ -89,6 +89,7 @@ class SpotNetSolver(Solver):
     deterministic = False  # the sampled roll-outs follow the seed (samples=0: the same route for every seed)
     needs_grid = True
     Options = SpotNetOptions
+    warmup = "augment=1,samples=0"
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         opts = self.options
