@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from lavp_bench.model.grid import MOVES, is_legal_move
+from lavp_bench.model.grid import MOVES, neighbour_ids
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 
@@ -22,17 +22,10 @@ SQRT2 = np.sqrt(2.0)
 
 
 def neighbour_table(instance: Instance) -> np.ndarray:
-    """``(X*Y, 8)`` flat ids of the cell each action leads to, ``-1`` where the move is illegal."""
+    """``(X*Y, 8)`` flat ids of the cell each action leads to, ``-1`` where the move is illegal
+    (:func:`lavp_bench.model.grid.neighbour_ids`)."""
     X, Y = instance.shape
-    table = np.full((X * Y, 8), -1, dtype=np.int64)
-    for x in range(X):
-        for y in range(Y):
-            if instance.blocked[x, y]:
-                continue
-            for a, (dx, dy) in enumerate(MOVES):
-                if is_legal_move(instance.blocked, (x, y), (x + dx, y + dy), instance.corner_cutting):
-                    table[x * Y + y, a] = (x + dx) * Y + y + dy
-    return table
+    return neighbour_ids(instance.blocked, instance.corner_cutting).reshape(X * Y, 8)
 
 
 @numba.njit(cache=True)

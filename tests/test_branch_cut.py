@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 
 from lavp_bench.algorithms import _separation as sep
 from lavp_bench.algorithms.branch_cut import SequencingResult, lower_bound, solve_branch_and_cut
-from lavp_bench.algorithms.euclidean import draw_euclidean
 from lavp_bench.algorithms.incumbent import improve, insertion_tour, iterated_local_search, penalised
 from lavp_bench.algorithms.sequencing import brute_force_sequence, is_valid_sequence, sequence_cost, solve_sequence_dp
+from lavp_bench.sets.euclidean import draw_euclidean
 
 KINDS = ["uniform", "small-int", "coinciding", "metric-broken", "with-inf", "euclid"]
 

@@ -19,12 +19,11 @@ from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.cli import main
-from lavp_bench.experiments import crop_center
 from lavp_bench.harness import run_sweep
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.instance import load_instance, load_instances, read_movingai
-from lavp_bench.reports.tables import markdown_report
-from lavp_bench.sets.generate import draw_instance
+from lavp_bench.reports.markdown import markdown_report
+from lavp_bench.sets.generate import crop_center, draw_instance
 
 REPO = Path(__file__).resolve().parents[1]
 CITY = REPO / "instances" / "city"

@@ -12,11 +12,11 @@ import pytest
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import solve_sequence_dp
-from lavp_bench.experiments.common import setting_label
 from lavp_bench.experiments.exact import EXACT_QUICK, euclidean_instance, own_gap_pct, run_exact_bench, time_to_proof
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import parse_spec
+from lavp_bench.reports.tables import setting_label
 from solvers.exact import AUTO_DP_USERS, ExactSolver, in_arc_bound
 
 FMT = "lavp-instance/1"
@@ -186,8 +186,8 @@ def test_bench_exact_quick(tmp_path):
 
 def test_branch_and_cut_matches_the_dp_on_grubhub():
     # closure matrices where branch_cut before bc f806024 proved too high a value (7821 vs the DP's 7607)
-    from lavp_bench.experiments.common import DEFAULT_TSPPD
     from lavp_bench.model.instance import load_instance
+    from lavp_bench.sets.shipped import DEFAULT_TSPPD
 
     for name in ("grubhub-09-0", "grubhub-10-1"):
         inst = load_instance(DEFAULT_TSPPD / f"{name}.json")

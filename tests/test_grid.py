@@ -20,6 +20,8 @@ from lavp_bench.model.grid import (
     in_grid,
     is_free,
     is_legal_move,
+    legal_move_table,
+    neighbour_ids,
     octile,
     step_cost,
 )
@@ -111,3 +113,20 @@ def test_octile_is_the_empty_grid_shortest_distance(X, Y, data):
     src = (data.draw(st.integers(0, X - 1)), data.draw(st.integers(0, Y - 1)))
     for cell, d in _dijkstra_empty(X, Y, src).items():
         assert octile(src, cell) == pytest.approx(d)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 6), st.floats(0.0, 0.6), st.booleans(), st.integers(0, 2**31))
+def test_move_tables_are_is_legal_move_for_every_cell(X, Y, density, cc, seed):
+    """The array forms (one table for the env, the random walk and DL-ACO's kernels) say what the
+    scalar definition says, cell by cell and action by action."""
+    blocked = np.random.default_rng(seed).random((X, Y)) < density
+    legal, ids = legal_move_table(blocked, cc), neighbour_ids(blocked, cc)
+    for x in range(X):
+        for y in range(Y):
+            for a, (dx, dy) in enumerate(MOVES):
+                want = not blocked[x, y] and is_legal_move(blocked, (x, y), (x + dx, y + dy), cc)
+                assert legal[x, y, a] == want
+                assert ids[x, y, a] == ((x + dx) * Y + y + dy if want else -1)
+            if not blocked[x, y]:
+                assert np.array_equal(action_mask(blocked, (x, y), cc), legal[x, y])

@@ -21,7 +21,8 @@ from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import InstanceError, SolverSpecError
 from lavp_bench.model.instance import load_instance, parse_instance
 from lavp_bench.model.solver import parse_spec
-from lavp_bench.reports.tables import markdown_report, markdown_table, write_csv
+from lavp_bench.reports.markdown import markdown_report
+from lavp_bench.reports.tables import markdown_table, write_csv
 
 CITY = REPO / "instances/paper/fig5/fig5a-city.json"
 GRID = grid_doc(["....", "....", "...."], (0, 0), (2, 3), [((0, 3), (2, 0))], name="h")

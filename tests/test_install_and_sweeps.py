@@ -33,7 +33,7 @@ def test_version(capsys):
 
 
 def test_shipped_instances_are_package_data():
-    from lavp_bench.experiments.common import DEFAULT_MAP, DEFAULT_SIZE_MAP, DEFAULT_TSPPD, shipped_instances
+    from lavp_bench.sets.shipped import DEFAULT_MAP, DEFAULT_SIZE_MAP, DEFAULT_TSPPD, shipped_instances
 
     assert DEFAULT_MAP.exists() and DEFAULT_SIZE_MAP.exists() and any(DEFAULT_TSPPD.glob("*.json"))
     data = REPO / "lavp_bench" / "data" / "instances"

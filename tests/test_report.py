@@ -12,8 +12,10 @@ from helpers import EMPTY5, make_grid, make_matrix
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore, gap_pct
 from lavp_bench.reports.build import build_reports
 from lavp_bench.reports.draw import draw_instance
+from lavp_bench.reports.frame import SUMMARY_COLUMNS
+from lavp_bench.reports.markdown import markdown_report, per_instance_table, summary_by_solver
 from lavp_bench.reports.plots import distance_by_users, plot_distance_vs_users, plot_training_curve
-from lavp_bench.reports.tables import markdown_report, per_instance_table, read_csv, summary_by_solver, write_csv
+from lavp_bench.reports.tables import read_csv, write_csv
 
 PNG = b"\x89PNG\r\n\x1a\n"
 _n = iter(range(10**6))
@@ -99,13 +101,16 @@ def test_per_solver_table_counts_and_gaps(rows):
     body = {(r[0], r[1]): r for r in table(md, "Per solver and number of users")}
     assert set(body) == {("dlaco", "2"), ("dlaco", "3"), ("dqn", "2"), ("exact", "2"), ("exact", "3"),
                          ("random:walks=9", "3")}
-    # solver, N, runs, valid, not ok, mean distance, mean gap %, max gap %, gap vs, prep, solve, wall
+    # SUMMARY_COLUMNS, the HTML report's too: solver, N, runs, ok, not ok, mean distance, mean gap %, max gap %,
+    # gap vs, prep, solve, time (prep + solve), wall
+    header = [c.strip() for c in md.split("\n\n")[1].splitlines()[0].strip("|").split("|")]
+    assert tuple(header) == SUMMARY_COLUMNS and "ok" in header and "valid" not in header
     assert body[("dlaco", "2")][2:9] == ["2", "2", "", "11.500", "15.00", "20.00", "proven"]  # gaps 20 and 10
     assert body[("dlaco", "3")][2:9] == ["2", "1", "timeout 1", "25.000", "25.00", "25.00", "proven"]
     assert body[("dqn", "2")][2:9] == ["1", "0", "error 1", "", "", "", ""]
     assert body[("exact", "2")][2:9] == ["1", "1", "", "10.000", "0.00", "0.00", "proven"]
     assert body[("random:walks=9", "3")][5:7] == ["30.000", "50.00"]
-    assert body[("dlaco", "2")][9:] == ["0.500", "1.500", "2.500"]
+    assert body[("dlaco", "2")][9:] == ["0.500", "1.500", "2.000", "2.500"]
     assert body[("exact", "3")][9:11] == ["1.000", "0.000"]
 
 
@@ -113,11 +118,12 @@ def test_per_instance_table(rows):
     md = per_instance_table(rows)
     lines = md.splitlines()
     header = [c.strip() for c in lines[2].strip("|").split("|")]
-    assert header == ["instance", "N", "optimum", "kind", "dlaco", "dqn", "exact", "random:walks=9"]
+    # the optimum's solver first, as in the HTML report's Table II (label_order)
+    assert header == ["instance", "N", "optimum", "kind", "exact", "dlaco", "dqn", "random:walks=9"]
     body = {r[0]: r for r in table(md, "Per instance")}
     # mean distance (mean prep + solve): dlaco 0.5 + 1.5 = 2.00 s; exact 1.0 + 0.0
-    assert body["a"] == ["a", "2", "10.000", "proven", "11.500 (2.00 s)", "error", "10.000 (1.00 s)", ""]
-    assert body["b"] == ["b", "3", "20.000", "proven", "25.000 (2.00 s)", "", "20.000 (1.00 s)", "30.000 (2.00 s)"]
+    assert body["a"] == ["a", "2", "10.000", "proven", "10.000 (1.00 s)", "11.500 (2.00 s)", "error", ""]
+    assert body["b"] == ["b", "3", "20.000", "proven", "20.000 (1.00 s)", "25.000 (2.00 s)", "", "30.000 (2.00 s)"]
 
 
 def test_markdown_report_parts(rows):

@@ -16,24 +16,23 @@ from helpers import write_map
 from lavp_bench.algorithms.sequencing import dp_memory_bytes, solve_sequence_dp
 from lavp_bench.cli import main
 from lavp_bench.experiments import (
-    DLACO_BIG_MAP,
     SCALE_QUICK,
     TSPPD_QUICK,
-    crop_center,
     dp_probe,
-    growth_exponent,
     run_city_gap,
     run_tsppd,
     scale_plan,
-    setting_label,
     size_instances,
     tsppd_plan,
     users_instances,
 )
+from lavp_bench.experiments.presets import DLACO_BIG_MAP
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import read_movingai
-from lavp_bench.sets.generate import generate_set, write_set
+from lavp_bench.reports.stats import growth_exponent
+from lavp_bench.reports.tables import setting_label
+from lavp_bench.sets.generate import crop_center, generate_set, write_set
 
 REPO = Path(__file__).resolve().parents[1]
 GRUBHUB = REPO / "instances" / "tsppd-grubhub"

@@ -142,7 +142,7 @@ def _report(result, out: str) -> int:
 
 
 def main_scale(args) -> int:
-    from lavp_bench.experiments.common import with_overrides
+    from lavp_bench.experiments.presets import with_overrides
     from lavp_bench.experiments.scale import SCALE_FULL, SCALE_QUICK, run_scale
     from lavp_bench.model.errors import LavpError
 
@@ -162,7 +162,7 @@ def main_scale(args) -> int:
 
 
 def main_tsppd(args) -> int:
-    from lavp_bench.experiments.common import with_overrides
+    from lavp_bench.experiments.presets import with_overrides
     from lavp_bench.experiments.tsppd import TSPPD_FULL, TSPPD_QUICK, run_tsppd
 
     cfg = with_overrides(TSPPD_QUICK if args.quick else TSPPD_FULL, instances=args.instances,
@@ -173,8 +173,8 @@ def main_tsppd(args) -> int:
 
 
 def main_exact(args) -> int:
-    from lavp_bench.experiments.common import with_overrides
     from lavp_bench.experiments.exact import EXACT_FULL, EXACT_QUICK, run_exact_bench
+    from lavp_bench.experiments.presets import with_overrides
     from lavp_bench.model.errors import LavpError
 
     try:
@@ -193,7 +193,7 @@ def main_exact(args) -> int:
 
 def main_city(args) -> int:
     from lavp_bench.experiments.city import run_city_gap
-    from lavp_bench.experiments.common import DEFAULT_CITY
+    from lavp_bench.sets.shipped import DEFAULT_CITY
 
     result = run_city_gap(args.out, args.paths or [DEFAULT_CITY], db=args.db, ortools_time=args.ortools_time,
                           workers=args.workers, progress=not args.no_progress,

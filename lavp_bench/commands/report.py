@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.reports.build import build_reports
+from lavp_bench.reports.markdown import markdown_report
 from lavp_bench.reports.style import FORMATS
-from lavp_bench.reports.tables import markdown_report
 
 
 def add_parser(sub) -> None:

@@ -3,34 +3,30 @@ costs against the any-angle optimum."""
 
 from __future__ import annotations
 
-import json
 import statistics
-import time
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
 from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS
-from lavp_bench.experiments.common import (
-    DEFAULT_CITY,
-    RUNS_CSV_COLUMNS,
+from lavp_bench.experiments.driver import (
     BenchResult,
-    PlanEntry,
-    bench_meta,
-    exact_spec,
-    instance_key,
-    planned_rows,
-    row_label,
+    Experiment,
+    Finished,
+    run_experiment,
     run_order,
-    run_plan,
-    write_table_csv,
+    write_markdown,
+    write_meta,
 )
+from lavp_bench.experiments.presets import RUNS_CSV_COLUMNS, exact_spec
+from lavp_bench.harness.plans import PlanEntry, instance_key
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot
 from lavp_bench.reports.stats import fmt, mean
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.tables import markdown_table, row_label, write_csv, write_table_csv
+from lavp_bench.sets.shipped import DEFAULT_CITY
 
 
 def city_plan(instances: list[Instance], *, dp_max_users: int = DEFAULT_MAX_USERS,
@@ -44,29 +40,38 @@ def city_plan(instances: list[Instance], *, dp_max_users: int = DEFAULT_MAX_USER
     return [(s, i) for s, i in plan if i]
 
 
+class CityGap(Experiment):
+    """``bench city`` on the grid instances under ``paths``."""
+
+    name = "city"
+
+    def __init__(self, paths: Sequence[str | Path], *, dp_max_users: int, ortools_time: float, workers: int,
+                 time_limit: float, command: str) -> None:
+        self.paths, self.dp_max_users, self.ortools_time = paths, dp_max_users, ortools_time
+        self.workers, self.time_limit, self.command = workers, time_limit, command
+
+    def instances(self) -> list[Instance]:
+        instances = [i for i in load_instances(self.paths) if i.is_grid]
+        if not instances:
+            raise LavpError(f"{', '.join(map(str, self.paths))}: no grid instances")
+        return instances
+
+    def plan(self, instances: list[Instance]) -> list[PlanEntry]:
+        return city_plan(instances, dp_max_users=self.dp_max_users, ortools_time=self.ortools_time)
+
+    def reports(self, done: Finished) -> dict[str, Path]:
+        return _city_reports(done.rows, done.instances, done.out, done.meta, self.command, self.ortools_time)
+
+
 def run_city_gap(out: str | Path, paths: Sequence[str | Path] = (DEFAULT_CITY,), *, db: str | Path | None = None,
                  dp_max_users: int = DEFAULT_MAX_USERS, ortools_time: float = 10.0, workers: int = 2,
                  time_limit: float = 900.0, progress: bool = True,
                  command: str = "lavp-bench bench city") -> BenchResult:
     """What the 8-connected grid costs against the continuous optimum, per map, corner-cutting flag
     and N: ``city.md``, ``city.csv`` (per instance), ``city_gap.png``, ``runs.csv``."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "city.db"
-    instances = [i for i in load_instances(paths) if i.is_grid]
-    if not instances:
-        raise LavpError(f"{', '.join(map(str, paths))}: no grid instances")
-    plan = city_plan(instances, dp_max_users=dp_max_users, ortools_time=ortools_time)
-    result = BenchResult()
-    run_plan(plan, db, seeds=1, workers=workers, time_limit=time_limit, progress=progress, result=result)
-    if result.interrupted:
-        return result
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    result.written.update(_city_reports(rows, instances, out, meta, command, ortools_time))
-    return result
+    exp = CityGap(paths, dp_max_users=dp_max_users, ortools_time=ortools_time, workers=workers,
+                  time_limit=time_limit, command=command)
+    return run_experiment(exp, out, db=db, progress=progress)
 
 
 def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: dict, command: str,
@@ -134,9 +139,7 @@ def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: 
             "`100 * (grid - continuous) / continuous`. With corner cutting a diagonal may squeeze between two "
             "blocked cells (and a continuous path through their shared corner); without it neither may.",
             "## Summary\n\n" + "\n".join(summary), markdown_table(header, table)]
-    md = out / "city.md"
-    md.write_text("\n\n".join(text) + "\n")
-    written["city.md"] = md
+    written.update(write_markdown(out, "city", text))
     series: dict[str, dict[float, float]] = defaultdict(dict)
     for (m, cc, n), ps in groups.items():
         if m == "all maps":
@@ -147,6 +150,5 @@ def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: 
               title="What the 8-connected grid costs (city maps)", logy=False)
     if p:
         written["city_gap.png"] = p
-    (out / "city_meta.json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
-    written["city_meta.json"] = out / "city_meta.json"
+    written.update(write_meta(out, "city", meta))
     return written

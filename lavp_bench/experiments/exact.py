@@ -1,7 +1,7 @@
 """``lavp-bench bench exact``: time to proof of the exact sequencing methods by size, side by side.
 
 On the Grubhub TSPPD set and on Euclidean instances drawn as the TSPPD literature draws them
-(:func:`lavp_bench.algorithms.euclidean.draw_euclidean`), one run per (method, instance): the DP
+(:func:`lavp_bench.sets.euclidean.draw_euclidean`), one run per (method, instance): the DP
 (``exact:method=dp``, up to ``dp_max_users``), branch-and-cut with separated cuts, the same MIP
 without them (``cuts=false``, the plain MIP) and CP-SAT, each within ``budget`` seconds; OR-Tools
 routing (and VROOM where that solver is installed) as heuristic rows, with their gap to the proof
@@ -14,35 +14,32 @@ from __future__ import annotations
 import json
 import math
 import statistics
-import time
 from collections import defaultdict
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.algorithms.euclidean import draw_euclidean
-from lavp_bench.experiments.common import (
-    DEFAULT_TSPPD,
-    RUNS_CSV_COLUMNS,
+from lavp_bench.experiments.driver import (
     BenchResult,
-    PlanEntry,
-    bench_meta,
+    Experiment,
+    Finished,
     plan_order,
-    planned_rows,
-    row_label,
+    run_experiment,
     run_order,
-    run_plan,
-    setting_label,
-    solver_time,
-    write_table_csv,
+    write_markdown,
+    write_meta,
 )
+from lavp_bench.experiments.presets import RUNS_CSV_COLUMNS
+from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances, parse_instance
 from lavp_bench.model.solver import parse_spec, solver_names
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot
-from lavp_bench.reports.stats import fmt, fmt_s
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.stats import fmt, fmt_s, solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, setting_label, write_csv, write_table_csv
+from lavp_bench.sets.euclidean import draw_euclidean
+from lavp_bench.sets.shipped import DEFAULT_TSPPD
 
 #: The roles of the plan, in table order; ``heuristic`` rows are never counted as proofs.
 PROVERS = ("dp", "branch-and-cut", "mip", "cpsat")
@@ -125,28 +122,31 @@ def exact_plan(cfg: ExactBenchConfig, sets: dict[str, list[Instance]]) -> list[P
     return [(s, i) for s, i in plan if i]
 
 
+class ExactBench(Experiment):
+    """``bench exact`` as :class:`ExactBenchConfig` says."""
+
+    name = "exact"
+
+    def __init__(self, cfg: ExactBenchConfig, command: str) -> None:
+        self.cfg, self.command, self.workers = cfg, command, cfg.workers
+        self.time_limit = 1.25 * cfg.budget + 30  # the provers' budget plus the path layer and the hand-over
+
+    def instances(self) -> dict[str, list[Instance]]:
+        return exact_instances(self.cfg)
+
+    def plan(self, instances: dict[str, list[Instance]]) -> list[PlanEntry]:
+        return exact_plan(self.cfg, instances)
+
+    def reports(self, done: Finished) -> dict[str, Path]:
+        set_of = {i.content_hash: name for name, insts in done.instances.items() for i in insts}
+        return _reports(done.rows, done.plan, self.cfg, set_of, done.out, done.meta, self.command)
+
+
 def run_exact_bench(out: str | Path, cfg: ExactBenchConfig = EXACT_FULL, *, db: str | Path | None = None,
                     progress: bool = True, command: str = "lavp-bench bench exact") -> BenchResult:
     """Run (or resume) the benchmark into ``db`` (default ``OUT/exact.db``) and write ``exact.md``,
     ``exact_proof.csv``, ``exact_heuristics.csv``, ``exact_traces.json``, ``runs.csv`` and the plots."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "exact.db"
-    sets = exact_instances(cfg)
-    plan = exact_plan(cfg, sets)
-    result = BenchResult()
-    # the kill limit leaves the provers their budget plus the path layer and the hand-over
-    run_plan(plan, db, seeds=1, workers=cfg.workers, time_limit=1.25 * cfg.budget + 30, progress=progress,
-             result=result)
-    if result.interrupted:
-        return result
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    set_of = {i.content_hash: name for name, insts in sets.items() for i in insts}
-    result.written.update(_reports(rows, plan, cfg, set_of, out, meta, command))
-    return result
+    return run_experiment(ExactBench(cfg, command), out, db=db, progress=progress)
 
 
 def _role(label: str, roles: dict[str, str]) -> str:
@@ -276,10 +276,7 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
             "## Summary\n\n" + "\n".join(summary),
             "## Time to proof\n\n" + markdown_table(ph, pt),
             "## Heuristics against the proof or the bound\n\n" + markdown_table(hh, ht)]
-    md = out / "exact.md"
-    md.write_text("\n\n".join(text) + "\n")
-    written["exact.md"] = md
-    (out / "exact_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["exact_meta.json"] = out / "exact_meta.json"
+    written.update(write_markdown(out, "exact", text))
+    written.update(write_meta(out, "exact", meta, cfg))
     return written
 

@@ -10,7 +10,6 @@ measured). An interrupted reproduce resumes: the sweep skips stored runs.
 
 from __future__ import annotations
 
-import csv
 import statistics
 import time
 from dataclasses import dataclass
@@ -22,8 +21,8 @@ from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.instance import Instance
 from lavp_bench.reports.draw import draw_instance
 from lavp_bench.reports.plots import plot_distance_vs_users, plot_training_curve
-from lavp_bench.reports.stats import fmt
-from lavp_bench.reports.tables import fmt_time, markdown_table, solver_label, write_csv
+from lavp_bench.reports.stats import fmt, fmt_time
+from lavp_bench.reports.tables import markdown_table, solver_label, write_csv, write_table_csv
 from lavp_bench.sets.paper import FIG5_SPOTS, PAPER_TABLE2, STANDIN_NOTE, paper_instances
 
 
@@ -130,11 +129,9 @@ def _table2(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
             fmt(PAPER_TABLE2["dlaco_distance"][case - 1]), fmt(PAPER_TABLE2["dqn_distance"][case - 1]),
         ])
     csv_path = out / "table2.csv"
-    with csv_path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        col = header.index("DL-ACO time s")  # the CSV keeps seconds as numbers (the markdown shows ms below 5 ms)
-        w.writerows([*line[:col], "" if t is None else t, *line[col + 1:]] for line, t in zip(lines, raw_times))
+    col = header.index("DL-ACO time s")  # the CSV keeps seconds as numbers (the markdown shows ms below 5 ms)
+    write_table_csv(csv_path, header, ([*line[:col], "" if t is None else t, *line[col + 1:]]
+                                       for line, t in zip(lines, raw_times)))
     md = out / "table2.md"
     md.write_text("# Table II, rerun\n\nPer case: DL-ACO execution time (layer 1 + layer 2) and checked distance, "
                   "DQN training (prep) and testing (greedy roll-out) time and distance, the exact optimum (DP, "
@@ -152,22 +149,22 @@ def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     hashes = {(i.content_hash, i.name) for i in groups["fig7"]}
     sel = [r for r in rows if (r["instance_hash"], r["instance"]) in hashes]
     csv_path = out / "fig7.csv"
-    with csv_path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["solver", "n_users", "instances", "mean_distance", "std_distance", "mean_gap_pct"])
-        for solver in sorted({r["solver"] for r in sel}):
-            for n in sorted({r["n_users"] for r in sel}):
-                ok = [r for r in sel if r["solver"] == solver and r["n_users"] == n and r["status"] == "ok"]
-                if not ok:
-                    continue
-                per_inst: dict[str, list[dict]] = {}
-                for r in ok:
-                    per_inst.setdefault(r["instance"], []).append(r)
-                ds = [statistics.fmean(x["distance"] for x in rs) for rs in per_inst.values()]
-                gaps = [r["gap_pct"] for r in ok if r["gap_pct"] is not None]
-                w.writerow([solver, n, len(ds), f"{statistics.fmean(ds):.6f}",
-                            f"{statistics.pstdev(ds) if len(ds) > 1 else 0.0:.6f}",
-                            f"{statistics.fmean(gaps):.4f}" if gaps else ""])
+    table = []
+    for solver in sorted({r["solver"] for r in sel}):
+        for n in sorted({r["n_users"] for r in sel}):
+            ok = [r for r in sel if r["solver"] == solver and r["n_users"] == n and r["status"] == "ok"]
+            if not ok:
+                continue
+            per_inst: dict[str, list[dict]] = {}
+            for r in ok:
+                per_inst.setdefault(r["instance"], []).append(r)
+            ds = [statistics.fmean(x["distance"] for x in rs) for rs in per_inst.values()]
+            gaps = [r["gap_pct"] for r in ok if r["gap_pct"] is not None]
+            table.append([solver, n, len(ds), f"{statistics.fmean(ds):.6f}",
+                          f"{statistics.pstdev(ds) if len(ds) > 1 else 0.0:.6f}",
+                          f"{statistics.fmean(gaps):.4f}" if gaps else ""])
+    write_table_csv(csv_path, ["solver", "n_users", "instances", "mean_distance", "std_distance", "mean_gap_pct"],
+                    table)
     plain = [{**r, "params": ""} for r in sel]  # one series per solver family, as in the paper
     specs = ", ".join(sorted({solver_label(r) for r in sel}))  # the legend shows families; the title says which runs
     png = plot_distance_vs_users(plain, out / "fig7.png",
@@ -181,11 +178,9 @@ def _fig4(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     runs = sorted((r for r in _runs(rows, inst, "dqn") if r.get("stats")), key=lambda r: r["seed"])
     rewards = runs[0]["stats"].get("episode_rewards", []) if runs else []
     csv_path = out / "fig4.csv"
-    with csv_path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["episode", "accumulated_reward"])
-        w.writerows([k + 1, f"{v:.6f}"] for k, v in enumerate(rewards))
-    png = plot_training_curve(rewards, out / "fig4.png", title=f"DQN ({dqn_spec(rows)}) accumulated reward per episode (Fig. 4, {inst.name})")
+    write_table_csv(csv_path, ["episode", "accumulated_reward"], ([k + 1, f"{v:.6f}"] for k, v in enumerate(rewards)))
+    png = plot_training_curve(rewards, out / "fig4.png", title=f"DQN ({dqn_spec(rows)}) accumulated reward per episode (Fig. 4, {inst.name})",
+                              legend="DQN training")
     return {"fig4.csv": csv_path, "fig4.png": png}
 
 

@@ -45,47 +45,43 @@ import statistics
 import time
 from collections import defaultdict
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS, dp_memory_bytes
-from lavp_bench.experiments.common import (
-    DEFAULT_MAP,
-    DEFAULT_SIZE_MAP,
+from lavp_bench.experiments.driver import (
+    BenchResult,
+    Experiment,
+    Finished,
+    plan_order,
+    run_experiment,
+    run_order,
+    write_markdown,
+    write_meta,
+)
+from lavp_bench.experiments.presets import (
     DLACO_BIG_MAP,
     DLACO_OCTILE_BIG_MAP,
     DLACO_SEQUENCING,
     FAMILIES,
     GAP_EPS,
     RUNS_CSV_COLUMNS,
-    BenchResult,
-    PlanEntry,
-    bench_meta,
-    crop_center,
-    draw_set,
     exact_spec,
-    first_message,
-    group_table,
-    mean_series,
-    plan_order,
-    planned_rows,
-    row_label,
-    run_order,
-    run_plan,
-    solver_time,
-    status_note,
-    write_table_csv,
 )
+from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, read_movingai
 from lavp_bench.model.solver import parse_spec
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.frame import first_message, grouped_table, mean_series, status_note
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot, pyplot
-from lavp_bench.reports.stats import fmt_bytes, fmt_s, growth_exponent, mean, per_step_factor
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.stats import fmt_bytes, fmt_s, growth_exponent, mean, per_step_factor, solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, write_csv, write_table_csv
+from lavp_bench.sets.generate import crop_center, draw_set
+from lavp_bench.sets.shipped import DEFAULT_MAP, DEFAULT_SIZE_MAP
 
 
 @dataclass(frozen=True)
@@ -255,29 +251,38 @@ def _dp_memory(users: list[Instance], cfg: ScaleConfig, path: Path) -> dict[int,
     return {n: done[n] for n in firsts if n in done}
 
 
+class Scale(Experiment):
+    """``bench scale`` as :class:`ScaleConfig` says."""
+
+    name = "scale"
+
+    def __init__(self, cfg: ScaleConfig, command: str) -> None:
+        self.cfg, self.command = cfg, command
+        self.workers, self.time_limit = cfg.workers, cfg.time_limit
+
+    def instances(self) -> tuple[list[Instance], list[Instance]]:
+        return users_instances(self.cfg), size_instances(self.cfg)
+
+    def plan(self, instances: tuple[list[Instance], list[Instance]]) -> list[PlanEntry]:
+        plan = scale_plan(self.cfg, *instances)
+        if not plan:
+            raise LavpError("nothing to run: no solver family of --solvers applies to the asked sweeps")
+        return plan
+
+    def after_runs(self, instances: tuple[list[Instance], list[Instance]], out: Path) -> dict[int, dict]:
+        cfg = self.cfg
+        return _dp_memory(instances[0], cfg, out / "dp_memory.json") if cfg.dp_probe and "exact" in cfg.solvers else {}
+
+    def reports(self, done: Finished) -> dict[str, Path]:
+        return _scale_reports(done.rows, done.plan, self.cfg, done.extra, done.out, done.meta, self.command)
+
+
 def run_scale(out: str | Path, cfg: ScaleConfig = SCALE_FULL, *, db: str | Path | None = None, progress: bool = True,
               command: str = "lavp-bench bench scale") -> BenchResult:
     """Run (or resume) ``bench scale`` into ``db`` (default ``OUT/scale.db``) and write its tables
     and plots into ``out``: ``scale.md``, ``users.csv``, ``sizes.csv``, ``dp.csv``, ``ortools.csv``,
     ``growth.csv``, ``runs.csv`` and ``*.png``."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "scale.db"
-    users, sizes = users_instances(cfg), size_instances(cfg)
-    plan = scale_plan(cfg, users, sizes)
-    if not plan:
-        raise LavpError("nothing to run: no solver family of --solvers applies to the asked sweeps")
-    result = BenchResult()
-    run_plan(plan, db, seeds=1, workers=cfg.workers, time_limit=cfg.time_limit, progress=progress, result=result)
-    if result.interrupted:
-        return result
-    dp_mem = _dp_memory(users, cfg, out / "dp_memory.json") if cfg.dp_probe and "exact" in cfg.solvers else {}
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    result.written.update(_scale_reports(rows, plan, cfg, dp_mem, out, meta, command))
-    return result
+    return run_experiment(Scale(cfg, command), out, db=db, progress=progress)
 
 
 def _is_users(r: dict[str, Any]) -> bool:
@@ -299,7 +304,7 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
 
     # --- users
     if urows:
-        h, t = group_table(urows, lambda r: r["n_users"], "N", order)
+        h, t = grouped_table(urows, lambda r: r["n_users"], "N", order)
         written["users.csv"] = write_table_csv(out / "users.csv", h, t)
         parts.append(f"## Users sweep (whole {Path(cfg.map_path).stem} map, {urows[0]['grid']})\n\n"
                      + markdown_table(h, t))
@@ -324,7 +329,7 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
             written["gap_vs_users.png"] = p
     # --- sizes
     if srows:
-        h, t = group_table(srows, _side, "side", order)
+        h, t = grouped_table(srows, _side, "side", order)
         written["sizes.csv"] = write_table_csv(out / "sizes.csv", h, t)
         parts.append(f"## Map-size sweep (centred crops of {Path(cfg.size_map_path).stem}, N={cfg.size_users})\n\n"
                      "Grid solvers' gaps are against the grid optimum (exact DP); OMPL's against the continuous "
@@ -348,11 +353,8 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
                      "log(side) (map sweep): time ~ N^k. OR-Tools and OMPL are left out: OR-Tools searches until its "
                      "time limit, OMPL spends its time per pair on every pair without a straight line (see above). "
                      "The DP grows exponentially, see its per-user factor above.\n\n" + markdown_table(gh, gt))
-    md = out / "scale.md"
-    md.write_text("\n\n".join(parts) + "\n")
-    written["scale.md"] = md
-    (out / "scale_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["scale_meta.json"] = out / "scale_meta.json"
+    written.update(write_markdown(out, "scale", parts))
+    written.update(write_meta(out, "scale", meta, cfg))
     return written
 
 

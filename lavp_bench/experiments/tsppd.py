@@ -3,38 +3,32 @@ instances (default: the Grubhub library), with proofs, gaps and times by size.""
 
 from __future__ import annotations
 
-import json
 import statistics
-import time
 from collections import defaultdict
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.experiments.common import (
-    DEFAULT_TSPPD,
-    DLACO_SEQUENCING,
-    GAP_EPS,
-    RUNS_CSV_COLUMNS,
+from lavp_bench.experiments.driver import (
     BenchResult,
-    PlanEntry,
-    bench_meta,
-    mean_series,
+    Experiment,
+    Finished,
     plan_order,
-    planned_rows,
-    row_label,
+    run_experiment,
     run_order,
-    run_plan,
-    solver_time,
-    status_note,
-    write_table_csv,
+    write_markdown,
+    write_meta,
 )
+from lavp_bench.experiments.presets import DLACO_SEQUENCING, GAP_EPS, RUNS_CSV_COLUMNS
+from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.frame import mean_series, status_note
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot
-from lavp_bench.reports.stats import fmt_s, mean
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.stats import fmt_s, mean, solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, write_csv, write_table_csv
+from lavp_bench.sets.shipped import DEFAULT_TSPPD
 
 
 @dataclass(frozen=True)
@@ -84,26 +78,30 @@ def _tsppd_instances(cfg: TsppdConfig) -> list[Instance]:
     return insts
 
 
+class Tsppd(Experiment):
+    """``bench tsppd`` as :class:`TsppdConfig` says."""
+
+    name = "tsppd"
+
+    def __init__(self, cfg: TsppdConfig, command: str) -> None:
+        self.cfg, self.command = cfg, command
+        self.seeds, self.workers, self.time_limit = cfg.dlaco_seeds, cfg.workers, cfg.time_limit
+
+    def instances(self) -> list[Instance]:
+        return _tsppd_instances(self.cfg)
+
+    def plan(self, instances: list[Instance]) -> list[PlanEntry]:
+        return tsppd_plan(self.cfg, instances)
+
+    def reports(self, done: Finished) -> dict[str, Path]:
+        return _tsppd_reports(done.rows, done.plan, self.cfg, done.instances, done.out, done.meta, self.command)
+
+
 def run_tsppd(out: str | Path, cfg: TsppdConfig = TSPPD_FULL, *, db: str | Path | None = None, progress: bool = True,
               command: str = "lavp-bench bench tsppd") -> BenchResult:
     """Run (or resume) the TSPPD benchmark into ``db`` (default ``OUT/tsppd.db``) and write
     ``tsppd.md``, ``tsppd_gaps.csv``, ``tsppd_times.csv``, ``runs.csv`` and plots into ``out``."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "tsppd.db"
-    instances = _tsppd_instances(cfg)
-    plan = tsppd_plan(cfg, instances)
-    result = BenchResult()
-    run_plan(plan, db, seeds=cfg.dlaco_seeds, workers=cfg.workers, time_limit=cfg.time_limit, progress=progress,
-              result=result)
-    if result.interrupted:
-        return result
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    result.written.update(_tsppd_reports(rows, plan, cfg, instances, out, meta, command))
-    return result
+    return run_experiment(Tsppd(cfg, command), out, db=db, progress=progress)
 
 
 def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, instances: list[Instance], out: Path,
@@ -189,9 +187,7 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
             "## Gap by size\n\nEach cell: mean / max gap %, (runs at the reference value / runs).\n\n"
             + markdown_table(gh, gt),
             "## Time by size (solver prep + solve, seconds)\n\n" + markdown_table(th, tt)]
-    md = out / "tsppd.md"
-    md.write_text("\n\n".join(text) + "\n")
-    written["tsppd.md"] = md
+    written.update(write_markdown(out, "tsppd", text))
     gaps = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"], lambda r: r.get("gap_pct"))
     p = line_plot(gaps, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
               title="Grubhub TSPPD: gap by size", logx=False, logy=False, order=order)
@@ -202,6 +198,5 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
               title="Grubhub TSPPD: time by size", order=order)
     if p:
         written["tsppd_time.png"] = p
-    (out / "tsppd_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["tsppd_meta.json"] = out / "tsppd_meta.json"
+    written.update(write_meta(out, "tsppd", meta, cfg))
     return written

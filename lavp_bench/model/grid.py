@@ -47,6 +47,34 @@ def is_legal_move(blocked: np.ndarray, a: Cell, b: Cell, corner_cutting: bool) -
     return True
 
 
+def legal_move_table(blocked: np.ndarray, corner_cutting: bool) -> np.ndarray:
+    """Bool ``(X, Y, 8)``: which action (paper order, :data:`MOVES`) is legal from each cell; False on
+    obstacles. The array form of :func:`is_legal_move`, for every cell at once."""
+    blocked = np.asarray(blocked, dtype=bool)
+    X, Y = blocked.shape
+    free = np.zeros((X + 2, Y + 2), dtype=bool)  # a border of blocked cells: no move leaves the grid
+    free[1:-1, 1:-1] = ~blocked
+    out = np.zeros((X, Y, 8), dtype=bool)
+    for a, (dx, dy) in enumerate(MOVES):
+        ok = free[1:-1, 1:-1] & free[1 + dx:X + 1 + dx, 1 + dy:Y + 1 + dy]
+        if dx and dy and not corner_cutting:
+            ok &= free[1 + dx:X + 1 + dx, 1:-1] & free[1:-1, 1 + dy:Y + 1 + dy]
+        out[:, :, a] = ok
+    return out
+
+
+def neighbour_ids(blocked: np.ndarray, corner_cutting: bool) -> np.ndarray:
+    """Int64 ``(X, Y, 8)``: the flat id ``x * Y + y`` of the cell each action leads to, -1 where
+    :func:`legal_move_table` says the move is illegal (the form numba kernels index)."""
+    legal = legal_move_table(blocked, corner_cutting)
+    X, Y = legal.shape[:2]
+    xs, ys = np.meshgrid(np.arange(X), np.arange(Y), indexing="ij")
+    out = np.full((X, Y, 8), -1, dtype=np.int64)
+    for a, (dx, dy) in enumerate(MOVES):
+        out[:, :, a] = np.where(legal[:, :, a], (xs + dx) * Y + (ys + dy), -1)
+    return out
+
+
 def step_cost(a: Cell, b: Cell) -> float:
     """Euclidean length of one move (1 straight, sqrt 2 diagonal)."""
     return SQRT2 if a[0] != b[0] and a[1] != b[1] else 1.0

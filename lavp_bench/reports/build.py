@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from lavp_bench.harness.store import ResultStore
-from lavp_bench.reports.tables import markdown_report, write_csv
+from lavp_bench.reports.markdown import markdown_report
+from lavp_bench.reports.tables import write_csv
 
 
 def build_reports(db: str | Path, *, csv_path: str | Path | None = None, markdown_path: str | Path | None = None,

@@ -14,13 +14,16 @@ One row per run, the columns of :data:`lavp_bench.harness.store.REPORT_COLUMNS` 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+import math
+import statistics
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
+from lavp_bench.reports.stats import fmt, fmt_s
 from lavp_bench.reports.style import label_order
-from lavp_bench.reports.tables import solver_label
+from lavp_bench.reports.tables import row_label, solver_label
 
 _INTS = ("n_users", "seed")
 _FLOATS = ("distance", "claimed_distance", "optimum", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s", "wall_s",
@@ -124,25 +127,101 @@ def _kind(df):
     return df["distance_kind"].fillna("grid")
 
 
-def summary_frame(df):
-    """Per distance kind, solver label and N: runs, ok runs, failures by status, mean distance, mean
-    and max gap, the reference kind and mean times (the per-solver table of every report)."""
+#: The per-solver-and-N summary's columns, as every report shows them (markdown and HTML).
+SUMMARY_COLUMNS = ("solver", "N", "runs", "ok", "not ok", "mean distance", "mean gap %", "max gap %", "gap vs",
+                   "mean prep s", "mean solve s", "mean time s", "mean wall s")
+
+
+def status_counts(statuses: Any) -> str:
+    """``"error 1, timeout 2"``: how many runs ended in each status that is not ``ok``, by name."""
+    counts: dict[str, int] = {}
+    for s in map(str, statuses):
+        if s != "ok":
+            counts[s] = counts.get(s, 0) + 1
+    return ", ".join(f"{s} {c}" for s, c in sorted(counts.items()))
+
+
+def _fmean(s: Any) -> float:
+    """The mean of a column's values that are there, as :func:`statistics.fmean` (exact, the same
+    digits as the tables built from rows had), NaN if none."""
+    v = s.dropna()
+    return statistics.fmean(v) if len(v) else math.nan
+
+
+def first_failure(statuses: Iterable[Any], messages: Iterable[Any]) -> str:
+    """The message of the first run that is not ``ok`` and has one ("" if none)."""
+    return next((m for st, m in zip(map(str, statuses), messages) if st != "ok" and isinstance(m, str) and m), "")
+
+
+def _first_message(g: Any) -> str:
+    return first_failure(g["status"], g["message"])
+
+
+def status_note(rows: Iterable[Mapping[str, Any]]) -> str:
+    """:func:`status_counts` of runs."""
+    return status_counts(r["status"] for r in rows)
+
+
+def first_message(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The first failed run's message as one table cell ("|" replaced, at most 110 characters)."""
+    return first_failure((r["status"] for r in rows), (r.get("message") for r in rows)).replace("|", "/")[:110]
+
+
+def mean_series(rows: Iterable[Mapping[str, Any]], xkey: Callable[[Mapping[str, Any]], float],
+                ykey: Callable[[Mapping[str, Any]], float | None]) -> dict[str, dict[float, float]]:
+    """``setting label -> x -> mean y`` over ok runs with a y (the experiments' line plots)."""
+    acc: dict[str, dict[float, list[float]]] = {}
+    for r in rows:
+        if r["status"] == "ok":
+            y = ykey(r)
+            if y is not None:
+                acc.setdefault(row_label(r), {}).setdefault(xkey(r), []).append(y)
+    return {label: {x: statistics.fmean(v) for x, v in xs.items()} for label, xs in acc.items()}
+
+
+def summary_frame(df, by: Sequence[str] = ("kind", "label", "n_users")):
+    """The one summary of runs, grouped ``by`` columns of ``df`` (``kind`` is the distance kind): runs,
+    ok runs, failures by status (``not ok``), mean distance, mean and max gap over ok runs, the
+    reference kind (``gap vs``), mean prep, solve and solver time and the max solver time over ok runs,
+    mean wall time over all runs (a missing one counts 0) and the first failure's message (``note``).
+    ``label`` shows as ``solver`` and ``n_users`` as ``N``; every report selects its columns from it."""
     pd = _pd()
     df = df.assign(kind=_kind(df), ok=df["status"] == "ok")
     ok = df[df["ok"]]
-    keys = ["kind", "label", "n_users"]
-    g = df.groupby(keys, observed=True, dropna=False)
-    out = pd.DataFrame({"runs": g.size(), "ok": g["ok"].sum().astype(int), "mean wall s": g["wall_s"].mean()})
-    fails = (df[~df["ok"]].assign(status=df["status"].astype(str)).groupby(keys, dropna=False)["status"]
-             .agg(lambda s: ", ".join(f"{k} {v}" for k, v in sorted(s.value_counts().items()))))
+    keys = list(by)
+    g = df.groupby(keys, observed=True, dropna=False, sort=True)
     gok = ok.groupby(keys, observed=True, dropna=False)
-    out = out.join(fails.rename("not ok")).join(pd.DataFrame({
-        "mean distance": gok["distance"].mean(), "mean gap %": gok["gap_pct"].mean(), "max gap %": gok["gap_pct"].max(),
-        "gap vs": gok["optimum_kind"].agg(lambda s: "/".join(sorted(set(s.dropna())))),
-        "mean prep s": gok["prep_s"].mean(), "mean solve s": gok["solve_s"].mean(),
-        "mean time s": gok["time_s"].mean()}))
-    out["not ok"] = out["not ok"].fillna("")
+    out = pd.DataFrame({"runs": g.size(), "ok": g["ok"].sum().astype(int),
+                        "not ok": g["status"].agg(status_counts)})
+    out = out.join(pd.DataFrame({
+        "mean distance": gok["distance"].agg(_fmean), "mean gap %": gok["gap_pct"].agg(_fmean),
+        "max gap %": gok["gap_pct"].max(), "gap vs": gok["optimum_kind"].agg(lambda s: "/".join(sorted(set(s.dropna())))),
+        "mean prep s": gok["prep_s"].agg(_fmean), "mean solve s": gok["solve_s"].agg(_fmean),
+        "mean time s": gok["time_s"].agg(_fmean), "max time s": gok["time_s"].max()}))
+    out["mean wall s"] = g["wall_s"].agg(lambda s: _fmean(s.fillna(0.0)))
+    out["note"] = g[["status", "message"]].apply(_first_message)
+    out["gap vs"] = out["gap vs"].fillna("")
     return out.reset_index().rename(columns={"label": "solver", "n_users": "N"})
+
+
+def grouped_table(rows: Sequence[Mapping[str, Any]], xkey: Callable[[Mapping[str, Any]], Any], xname: str,
+                  order: Mapping[str, int]) -> tuple[list[str], list[list[Any]]]:
+    """The experiments' summary table: :func:`summary_frame` per solver setting (:func:`row_label`)
+    and ``xkey(run)`` (shown as ``xname``), rows sorted by ``order`` of the settings, then label and x."""
+    header = ["solver", xname, "runs", "ok", "not ok", "mean time s", "max time s", "mean wall s",
+              "mean gap %", "max gap %", "gap vs", "note"]
+    if not rows:
+        return header, []
+    df = runs_frame(rows).assign(label=[row_label(r) for r in rows], x=[xkey(r) for r in rows])
+    summ = summary_frame(df, by=("label", "x"))
+    table = []
+    for r in summ.to_dict("records"):
+        v = {k: (None if isinstance(x, float) and math.isnan(x) else x) for k, x in r.items()}
+        table.append([v["solver"], v["x"], v["runs"], v["ok"], v["not ok"], fmt_s(v["mean time s"]),
+                      fmt_s(v["max time s"]), fmt_s(v["mean wall s"]), fmt(v["mean gap %"], 2), fmt(v["max gap %"], 2),
+                      v["gap vs"], (v["note"] or "").replace("|", "/")[:110]])
+    table.sort(key=lambda line: (order.get(line[0], 99), line[0], line[1]))
+    return header, table
 
 
 def per_instance_frame(df):

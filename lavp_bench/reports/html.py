@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
-from lavp_bench.reports.frame import per_instance_frame, runs_frame, summary_frame, table2_frame
+from lavp_bench.reports.frame import SUMMARY_COLUMNS, per_instance_frame, runs_frame, summary_frame, table2_frame
 from lavp_bench.reports.headers import commit_label
 from lavp_bench.reports.plots import FIG7_ERROR_BARS, distance_vs_users_figure
 from lavp_bench.reports.style import solver_styles, svg_text
@@ -128,7 +128,7 @@ def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report",
         summ = summary_frame(df)
         parts.append('<h2 id="summary">Per solver and number of users</h2>')
         for kind in kinds:
-            parts.append(_frame_table(summ[summ["kind"] == kind].drop(columns="kind"), f"tbl-summary-{kind}",
+            parts.append(_frame_table(summ[summ["kind"] == kind][list(SUMMARY_COLUMNS)], f"tbl-summary-{kind}",
                                       DISTANCE_KIND_NOTE.get(kind, kind), {"mean gap %": 2, "max gap %": 2}))
         parts.append('<h2 id="table2">Table II shape: per instance, each solver\'s mean distance and time</h2>')
         for kind in kinds:

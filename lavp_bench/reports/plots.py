@@ -121,9 +121,10 @@ def plot_distance_vs_users(rows: list[dict[str, Any]], path: str | Path, *, kind
     return None if fig is None else save(fig, path, fmt=fmt, dpi=dpi)
 
 
-def plot_training_curve(rewards: Sequence[float], path: str | Path, *, title: str = "DQN accumulated reward (Fig. 4)",
-                        window: int = 50, fmt: str | None = None, dpi: int | None = None) -> Path:
-    """Fig. 4: accumulated reward per training episode, with a moving average."""
+def plot_training_curve(rewards: Sequence[float], path: str | Path, *, title: str = "Accumulated reward (Fig. 4)",
+                        legend: str = "training", window: int = 50, fmt: str | None = None,
+                        dpi: int | None = None) -> Path:
+    """Fig. 4: accumulated reward per training episode, with a moving average (``legend``: its title)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(range(1, len(rewards) + 1), rewards, lw=0.6, alpha=0.5, color="#009E73", label="reward of each episode")
@@ -137,6 +138,6 @@ def plot_training_curve(rewards: Sequence[float], path: str | Path, *, title: st
     ax.set_ylabel("accumulated reward per episode (eq. 20, dimensionless)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right", title="DQN training", title_fontsize=8)
+    ax.legend(fontsize=8, loc="lower right", title=legend, title_fontsize=8)
     return save(fig, path, fmt=fmt, dpi=dpi)
 

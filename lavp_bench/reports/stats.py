@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import math
 import statistics
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 
 def mean(xs: Sequence[float]) -> float | None:
     return statistics.fmean(xs) if xs else None
+
+
+def solver_time(r: Mapping[str, Any]) -> float:
+    """A run's solver time, ``prep_s + solve_s`` (the harness' overhead excluded; a missing part counts 0)."""
+    return (r.get("prep_s") or 0.0) + (r.get("solve_s") or 0.0)
 
 
 def fmt(v: float | None, digits: int = 3) -> str:

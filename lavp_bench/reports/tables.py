@@ -11,7 +11,6 @@ import csv
 import io
 import math
 import typing
-from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from lavp_bench.harness.record import (
     encode_json,
 )
 from lavp_bench.model.reading import read_text
-from lavp_bench.reports.stats import fmt, fmt_time, mean
+from lavp_bench.model.solver import get_solver_class
 
 DISTANCE_KIND_NOTE = {
     "grid": "8-connected grid distance",
@@ -35,13 +34,32 @@ DISTANCE_KIND_NOTE = {
 }
 
 
-def solver_label(row: dict[str, Any]) -> str:
+def solver_label(row: Mapping[str, Any]) -> str:
     """``solver`` or ``solver:params`` (how a run's configuration is shown in tables and legends); an
     absolute path among the params shows as its file name and a short content hash."""
     params = row.get("params")
     if params and "=/" in params:
         params = ",".join(_short_path(p) for p in params.split(","))
     return f"{row['solver']}:{params}" if params else row["solver"]
+
+
+_LABEL_CACHE: dict[tuple[str, str], str] = {}
+
+
+def setting_label(solver: str, params: str | None) -> str:
+    """A readable name for a solver configuration, as its class says (``Solver.label``), for the
+    experiments' tables; by default ``solver[:params]`` (an absolute path among the params shortened
+    as in :func:`solver_label`)."""
+    key = (solver, params or "")
+    if key not in _LABEL_CACHE:
+        shown = solver_label({"solver": solver, "params": params}).partition(":")[2]
+        _LABEL_CACHE[key] = get_solver_class(solver).label(shown)
+    return _LABEL_CACHE[key]
+
+
+def row_label(row: Mapping[str, Any]) -> str:
+    """:func:`setting_label` of a run."""
+    return setting_label(row["solver"], row.get("params"))
 
 
 def _short_path(item: str) -> str:
@@ -130,82 +148,3 @@ def _is_num(s: str) -> bool:
         return True
     except ValueError:
         return False
-
-
-def summary_by_solver(rows: list[dict[str, Any]]) -> str:
-    """Per solver and N: runs, valid, mean/max gap, mean distance and times (Fig. 7's numbers)."""
-    groups: dict[tuple, list[dict]] = defaultdict(list)
-    for r in rows:
-        groups[(r.get("distance_kind") or "grid", solver_label(r), r["n_users"])].append(r)
-    out = []
-    for kind in sorted({k[0] for k in groups}):
-        table = []
-        for (_, label, n), rs in sorted((k, v) for k, v in groups.items() if k[0] == kind):
-            ok = [r for r in rs if r["status"] == "ok"]
-            gaps = [r["gap_pct"] for r in ok if r.get("gap_pct") is not None]
-            kinds = {r["optimum_kind"] for r in ok if r.get("optimum_kind")}
-            fails = defaultdict(int)
-            for r in rs:
-                if r["status"] != "ok":
-                    fails[r["status"]] += 1
-            table.append([label, n, len(rs), len(ok), ", ".join(f"{s} {c}" for s, c in sorted(fails.items())),
-                          fmt(mean([r["distance"] for r in ok])), fmt(mean(gaps), 2), fmt(max(gaps), 2) if gaps else "",
-                          "/".join(sorted(kinds)), fmt(mean([r["prep_s"] or 0.0 for r in ok])),
-                          fmt(mean([r["solve_s"] or 0.0 for r in ok])), fmt(mean([r["wall_s"] or 0.0 for r in rs]))])
-        out.append(f"### Per solver and number of users ({DISTANCE_KIND_NOTE.get(kind, kind)})\n\n" + markdown_table(
-            ["solver", "N", "runs", "valid", "not ok", "mean distance", "mean gap %", "max gap %", "gap vs",
-             "mean prep s", "mean solve s", "mean wall s"], table))
-    return "\n\n".join(out)
-
-
-def per_instance_table(rows: list[dict[str, Any]]) -> str:
-    """Table II's shape: one line per instance, each solver's distance and time, plus the optimum;
-    one table per distance kind, since each kind has its own optimum."""
-    kinds = sorted({r.get("distance_kind") or "grid" for r in rows})
-    return "\n\n".join(_per_instance_table([r for r in rows if (r.get("distance_kind") or "grid") == k], k)
-                       for k in kinds)
-
-
-def _per_instance_table(rows: list[dict[str, Any]], kind: str) -> str:
-    labels = sorted({solver_label(r) for r in rows})
-    by_inst: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
-    for r in rows:
-        by_inst[(r["instance"], r["instance_hash"])][solver_label(r)].append(r)
-    table = []
-    for (name, h), per in sorted(by_inst.items()):
-        any_row = next(r for rs in per.values() for r in rs)
-        line = [name, any_row["n_users"], fmt(any_row.get("optimum")), any_row.get("optimum_kind") or ""]
-        for label in labels:
-            ok = [r for r in per.get(label, []) if r["status"] == "ok"]
-            if not per.get(label):
-                line.append("")
-            elif not ok:
-                line.append(per[label][0]["status"])
-            else:
-                d = mean([r["distance"] for r in ok])
-                t = mean([(r["prep_s"] or 0.0) + (r["solve_s"] or 0.0) for r in ok])
-                line.append(f"{fmt(d)} ({fmt_time(t, 2)}{'' if fmt_time(t, 2).endswith('ms') else ' s'})")
-        table.append(line)
-    return f"### Per instance: mean checked distance (mean prep + solve time), {DISTANCE_KIND_NOTE.get(kind, kind)}\n\n" + markdown_table(
-        ["instance", "N", "optimum", "kind", *labels], table)
-
-
-def markdown_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report") -> str:
-    """The whole markdown summary: per-solver table, per-instance table, notes on the figures."""
-    n_inst = len({r["instance_hash"] for r in rows})
-    parts = [f"# {title}", f"{len(rows)} runs on {n_inst} instances. Distances are the route check's, never a "
-             "solver's claim. Gaps are `100 * (d - d*) / d*` against the reference named in `gap vs` "
-             "(`proven` optimum, `best-known` value, or a lower `bound`).", summary_by_solver(rows),
-             per_instance_table(rows)]
-    alarms = [r for r in rows if r.get("optimum_kind") == "proven" and (r.get("gap_pct") or 0.0) < -1e-7]
-    if alarms:
-        parts.append("### ALARM: distances below a proven optimum (a model or route-check bug)\n\n" + markdown_table(
-            ["instance", "solver", "seed", "distance", "optimum"],
-            [[r["instance"], solver_label(r), r["seed"], fmt(r["distance"], 6), fmt(r["optimum"], 6)] for r in alarms]))
-    failures = [r for r in rows if r["status"] not in ("ok", "skipped")]
-    if failures:
-        parts.append("### Runs that did not finish\n\n" + markdown_table(
-            ["instance", "solver", "seed", "status", "message"],
-            [[r["instance"], solver_label(r), r["seed"], r["status"], (r.get("message") or "")[:160]]
-             for r in failures]))
-    return "\n\n".join(parts) + "\n"

@@ -45,20 +45,22 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from lavp_bench.model.grid import MOVE_COSTS, MOVE_COSTS_ARRAY, MOVES, MOVES_ARRAY, Cell, is_legal_move
+from lavp_bench.model.grid import (
+    MOVE_COSTS,
+    MOVE_COSTS_ARRAY,
+    MOVES,
+    MOVES_ARRAY,
+    Cell,
+    action_mask,
+    is_legal_move,
+    legal_move_table,
+)
 from lavp_bench.model.instance import Instance, load_instance, parse_instance, reachable_component
+from lavp_bench.model.paper_spots import CAR_PARK, FIG5_SPOTS, START
 
 ENV_ID = "lavp/ValetParking-v0"
 
 WAITING, ON_BOARD, SERVED = 0, 1, 2
-
-#: The paper's Fig. 5 spot sets (3 users each) on its empty 20x20 map, IS [0,0], CP [19,19].
-FIG5_SPOTS: dict[str, tuple[tuple[Cell, ...], tuple[Cell, ...]]] = {
-    "a": (((3, 4), (7, 9), (10, 5)), ((14, 7), (17, 16), (15, 12))),
-    "b": (((0, 6), (5, 6), (10, 8)), ((15, 6), (15, 13), (19, 17))),
-    "c": (((4, 3), (13, 7), (18, 6)), ((14, 11), (12, 16), (16, 16))),
-}
-
 
 def paper_instance(which: str = "a", *, blocked: np.ndarray | None = None) -> Instance:
     """The paper's Fig. 5 instance ``which`` ("a", "b" or "c"): empty 20x20 map unless ``blocked``."""
@@ -70,7 +72,7 @@ def paper_instance(which: str = "a", *, blocked: np.ndarray | None = None) -> In
     rows = ["".join("#" if b else "." for b in row) for row in blocked]
     return parse_instance({
         "format": "lavp-instance/1", "name": f"paper-fig5{which}", "grid": {"cells": rows},
-        "corner_cutting": True, "start": [0, 0], "car_park": [19, 19],
+        "corner_cutting": True, "start": list(START), "car_park": list(CAR_PARK),
         "users": [{"pickup": list(p), "dropoff": list(d)} for p, d in zip(pickups, dropoffs)],
         "meta": {"source": f"paper Fig. 5{which} spots" + ("" if blocked.any() else ", empty map")},
     })
@@ -95,18 +97,7 @@ def _check_grid(instance: Instance) -> None:
 def legal_moves(instance: Instance) -> np.ndarray:
     """Bool ``(X, Y, 8)``: which of the eight actions is legal from each cell (False on obstacles)."""
     _check_grid(instance)
-    blocked = instance.blocked
-    X, Y = blocked.shape
-    padded = np.ones((X + 2, Y + 2), dtype=bool)
-    padded[1:-1, 1:-1] = blocked
-    free = ~padded
-    out = np.zeros((X, Y, 8), dtype=bool)
-    for a, (dx, dy) in enumerate(MOVES):
-        ok = free[1 + dx: 1 + dx + X, 1 + dy: 1 + dy + Y] & ~blocked
-        if dx and dy and not instance.corner_cutting:
-            ok &= free[1 + dx: 1 + dx + X, 1:1 + Y] & free[1:1 + X, 1 + dy: 1 + dy + Y]
-        out[:, :, a] = ok
-    return out
+    return legal_move_table(instance.blocked, instance.corner_cutting)
 
 
 # ------------------------------------------------------------------------------- scalar environment
@@ -224,8 +215,7 @@ class LAVPEnv(gym.Env):
         return observation(self._static_obs, self.shape, self.cell, self.status, self.n_obs_users)
 
     def _info(self, events: list[str]) -> dict[str, Any]:
-        mask = np.array([is_legal_move(self.instance.blocked, self.cell, (self.cell[0] + dx, self.cell[1] + dy),
-                                       self.instance.corner_cutting) for dx, dy in MOVES])
+        mask = action_mask(self.instance.blocked, self.cell, self.instance.corner_cutting)
         return {"action_mask": mask, "status": np.array(self.status, dtype=np.int8), "distance": self.distance,
                 "t": self.t, "events": events}
 

@@ -7,11 +7,13 @@ is drawn inside the map's largest connected component of free cells.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
+from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import MAX_GRID_CELLS, Instance, User, read_movingai, validate
 
 
@@ -125,7 +127,6 @@ def draw_on(base: Instance, *, users: int, count: int, seed: int, prefix: str | 
 def instances_from_spec(spec: str) -> list[Instance]:
     """Instances named by a CLI argument: a file or folder, or a generator spec
     ``draw:base=FILE,users=3,count=256,seed=0`` (:func:`draw_on`)."""
-    from lavp_bench.model.errors import LavpError
     from lavp_bench.model.instance import load_instance, load_instances
 
     if not spec.startswith("draw:"):
@@ -139,3 +140,25 @@ def instances_from_spec(spec: str) -> list[Instance]:
     if kv:
         raise LavpError(f"generator spec {spec!r}: unknown key(s) {', '.join(kv)}")
     return draw_on(base, **args)
+
+
+def crop_center(blocked: np.ndarray, side: int) -> tuple[np.ndarray, tuple[int, int]]:
+    """The centred ``side x side`` window of a map and its top-left corner ``(x0, y0)``."""
+    X, Y = blocked.shape
+    if side > min(X, Y):
+        raise LavpError(f"map size {side} is larger than the {X}x{Y} map")
+    x0, y0 = (X - side) // 2, (Y - side) // 2
+    return blocked[x0:x0 + side, y0:y0 + side].copy(), (x0, y0)
+
+
+def draw_set(blocked: np.ndarray, n: int, count: int, seed: Sequence[int], name: str, meta: dict,
+             corner_cutting: bool) -> list[Instance]:
+    """``count`` instances with ``n`` users each drawn on one map from one seed sequence
+    (``name-00``, ``name-01``, ...; ``meta["generator"]["index"]`` says which)."""
+    rng = np.random.default_rng(list(seed))
+    try:
+        return [draw_instance(blocked, n, rng, name=f"{name}-{k:02d}", corner_cutting=corner_cutting,
+                              meta={**meta, "generator": {**meta.get("generator", {}), "index": k}})
+                for k in range(count)]
+    except ValueError as e:
+        raise LavpError(f"{name}: {e}") from None

@@ -13,16 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from lavp_bench.model.instance import Instance, User, validate
+from lavp_bench.model.paper_spots import CAR_PARK, FIG5_SPOTS, START  # noqa: F401 (FIG5_SPOTS: the paper's data)
 from lavp_bench.sets.generate import draw_instance
-
-START, CAR_PARK = (0, 0), (19, 19)
-
-#: Fig. 5's three spot sets (3 users each): (pick-ups, drop-offs).
-FIG5_SPOTS: dict[str, tuple[list[tuple[int, int]], list[tuple[int, int]]]] = {
-    "a": ([(3, 4), (7, 9), (10, 5)], [(14, 7), (17, 16), (15, 12)]),
-    "b": ([(0, 6), (5, 6), (10, 8)], [(15, 6), (15, 13), (19, 17)]),
-    "c": ([(4, 3), (13, 7), (18, 6)], [(14, 11), (12, 16), (16, 16)]),
-}
 
 #: Table II as reported (cases 1-5): DL-ACO time range and distances, DQN training/testing and distances.
 PAPER_TABLE2 = {

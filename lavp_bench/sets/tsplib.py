@@ -85,6 +85,13 @@ def nint(x: np.ndarray | float) -> np.ndarray:
     return np.floor(np.asarray(x, dtype=np.float64) + 0.5)
 
 
+def euc_2d(xy: np.ndarray) -> np.ndarray:
+    """TSPLIB's ``EUC_2D`` matrix of points ``(n, 2)``: ``nint`` of the Euclidean distance."""
+    xy = np.asarray(xy, dtype=np.float64)
+    a, b = xy[:, None, :], xy[None, :, :]
+    return nint(np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]))
+
+
 def att_distance(a: np.ndarray | tuple[float, float], b: np.ndarray | tuple[float, float]) -> np.ndarray:
     """TSPLIB's pseudo-Euclidean ``ATT`` distance between points ``(..., 2)`` (broadcast)."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
@@ -264,9 +271,10 @@ def _cells(fmt: str, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _computed(wtype: str, coords: list[list[float]], fail) -> np.ndarray:
     xy = np.array(coords, dtype=np.float64)
     a, b = xy[:, None, :], xy[None, :, :]
-    if wtype in ("EUC_2D", "CEIL_2D"):
-        d = np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1])
-        m = nint(d) if wtype == "EUC_2D" else np.ceil(d)
+    if wtype == "EUC_2D":
+        m = euc_2d(xy)
+    elif wtype == "CEIL_2D":
+        m = np.ceil(np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]))
     else:
         m = att_distance(a, b) if wtype == "ATT" else geo_distance(a, b)
     if not np.all(np.isfinite(m)):

@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from lavp_bench.model.grid import MOVES, SQRT2
+from lavp_bench.model.grid import SQRT2, neighbour_ids
 
 # splitmix64 constants (Steele, Lea & Flood 2014; the seeding generator of xoshiro)
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -69,23 +69,9 @@ def _uniform(state):
 
 
 def neighbour_table(blocked: np.ndarray, corner_cutting: bool) -> np.ndarray:
-    """Flat ``(X*Y*8,)`` table: cell ``x*Y+y``'s neighbour by action ``a`` (paper order), -1 if illegal.
-
-    Legality is :func:`lavp_bench.model.grid.is_legal_move`'s: on the grid, off obstacles, and without
-    corner cutting a diagonal also needs both orthogonal cells it squeezes between to be free.
-    """
-    blocked = np.asarray(blocked, dtype=bool)
-    X, Y = blocked.shape
-    free = np.zeros((X + 2, Y + 2), dtype=bool)
-    free[1:-1, 1:-1] = ~blocked
-    xs, ys = np.meshgrid(np.arange(X), np.arange(Y), indexing="ij")
-    out = np.full((X, Y, 8), -1, dtype=np.int64)
-    for a, (dx, dy) in enumerate(MOVES):
-        ok = free[1:-1, 1:-1] & free[1 + dx:X + 1 + dx, 1 + dy:Y + 1 + dy]
-        if dx and dy and not corner_cutting:
-            ok &= free[1 + dx:X + 1 + dx, 1:-1] & free[1:-1, 1 + dy:Y + 1 + dy]
-        out[:, :, a] = np.where(ok, (xs + dx) * Y + (ys + dy), -1)
-    return out.ravel()
+    """Flat ``(X*Y*8,)`` table: cell ``x*Y+y``'s neighbour by action ``a`` (paper order), -1 if illegal
+    (:func:`lavp_bench.model.grid.neighbour_ids`, the array form of ``is_legal_move``)."""
+    return neighbour_ids(blocked, corner_cutting).ravel()
 
 
 @njit(cache=True)

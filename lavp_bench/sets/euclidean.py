@@ -1,4 +1,5 @@
-"""Random Euclidean TSPPD instances of the literature, as spot distance matrices.
+"""Random Euclidean TSPPD instances of the literature, as spot distance matrices (TSPLIB's EUC_2D
+rounding: :func:`lavp_bench.sets.tsplib.euc_2d`).
 
 The test instances of the TSPPD branch-and-cut literature (e.g. Dumitrescu, Ropke, Cordeau and
 Laporte, Math. Prog. 2010): ``N`` requests, ``2N+1`` points drawn uniformly on a square (the
@@ -10,6 +11,8 @@ depot and the end a copy of it, so an arc into the end costs the way back to the
 from __future__ import annotations
 
 import numpy as np
+
+from lavp_bench.sets.tsplib import euc_2d
 
 __all__ = ["draw_euclidean_points", "euclidean_matrix", "draw_euclidean"]
 
@@ -24,9 +27,7 @@ def draw_euclidean_points(n_users: int, seed: int, *, size: float = 1000.0) -> n
 def euclidean_matrix(points: np.ndarray) -> np.ndarray:
     """The ``(2N+2, 2N+2)`` spot matrix of depot/pick-up/drop-off points (depot first): TSPLIB
     ``nint`` of the Euclidean distance, the end spot a copy of the depot."""
-    pts = np.vstack([points, points[:1]])
-    diff = pts[:, None, :] - pts[None, :, :]
-    return np.floor(np.sqrt((diff ** 2).sum(-1)) + 0.5)
+    return euc_2d(np.vstack([points, points[:1]]))
 
 
 def draw_euclidean(n_users: int, seed: int, *, size: float = 1000.0) -> np.ndarray:
