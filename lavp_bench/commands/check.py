@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from lavp_bench.commands.argtypes import positive_number
+from lavp_bench.harness.record import Rows, RunRecord
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
 from lavp_bench.harness.tasks import STATUSES
 from lavp_bench.model.errors import LavpError
@@ -61,7 +62,7 @@ def main(args) -> int:
     return result.exit_code
 
 
-def read_baseline(path: Path) -> list[dict]:
+def read_baseline(path: Path) -> list[RunRecord]:
     """Read a baseline CSV: at least one run, the columns a comparison needs, known statuses.
 
     An empty baseline would compare nothing and pass, so it is an error like a malformed one.
@@ -82,7 +83,7 @@ def read_baseline(path: Path) -> list[dict]:
     return rows
 
 
-def update_baseline(rows: list[dict], path: Path, tolerances) -> int:
+def update_baseline(rows: Rows, path: Path, tolerances) -> int:
     """Write ``rows`` as the new baseline, sorted by run identity (small diffs in review)."""
     if not rows:  # an empty baseline would pass every later sweep
         raise LavpError("the db has no runs: refusing to write an empty baseline")

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import statistics
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS
 from lavp_bench.experiments.driver import (
@@ -20,6 +21,7 @@ from lavp_bench.experiments.driver import (
 )
 from lavp_bench.experiments.presets import RUNS_CSV_COLUMNS, exact_spec
 from lavp_bench.harness.plans import PlanEntry, instance_key
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
 from lavp_bench.reports.headers import bench_header
@@ -74,7 +76,7 @@ def run_city_gap(out: str | Path, paths: Sequence[str | Path] = (DEFAULT_CITY,),
     return run_experiment(exp, out, db=db, progress=progress)
 
 
-def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: dict, command: str,
+def _city_reports(rows: Rows, instances: list[Instance], out: Path, meta: dict, command: str,
                   ortools_time: float) -> dict[str, Path]:
     written: dict[str, Path] = {}
     ref: dict[tuple[str, str], dict[str, tuple[float, str]]] = defaultdict(dict)
@@ -96,7 +98,7 @@ def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: 
             "gap_pct", "kind"]
     written["city.csv"] = write_table_csv(out / "city.csv", cols, [[p[c] for c in cols] for p in per_inst])
     written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
-    groups: dict[tuple, list[dict]] = defaultdict(list)
+    groups: dict[tuple, list[Mapping[str, Any]]] = defaultdict(list)
     for p in per_inst:
         groups[(p["map"], p["corner_cutting"], p["n_users"])].append(p)
         groups[("all maps", p["corner_cutting"], p["n_users"])].append(p)

@@ -15,6 +15,7 @@ import json
 import math
 import statistics
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,7 @@ from lavp_bench.experiments.driver import (
 )
 from lavp_bench.experiments.presets import RUNS_CSV_COLUMNS
 from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances, parse_instance
 from lavp_bench.model.solver import parse_spec, solver_names
@@ -153,7 +155,7 @@ def _role(label: str, roles: dict[str, str]) -> str:
     return roles.get(label, label)
 
 
-def time_to_proof(rows: list[dict[str, Any]]) -> float | None:
+def time_to_proof(rows: Rows) -> float | None:
     """Median seconds to proof, a run without proof counting as never (None unless over half proved)."""
     times = sorted(solver_time(r) if r["status"] == "ok" and r.get("proven_optimal") else math.inf for r in rows)
     if not times:
@@ -162,7 +164,7 @@ def time_to_proof(rows: list[dict[str, Any]]) -> float | None:
     return med if math.isfinite(med) else None
 
 
-def own_gap_pct(r: dict[str, Any]) -> float | None:
+def own_gap_pct(r: Mapping[str, Any]) -> float | None:
     """A run's certified gap at most, ``100 (distance - own bound) / own bound`` (0 when proven)."""
     if r["status"] != "ok" or r.get("distance") is None:
         return None
@@ -192,13 +194,13 @@ def _summary(pt: list[list[Any]], series: dict[str, dict[str, dict[float, float]
     return lines
 
 
-def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: dict[str, str], out: Path,
+def _reports(rows: Rows, plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: dict[str, str], out: Path,
              meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
     order = plan_order(plan)
     specs = method_specs(cfg)
     roles = {setting_label(p.name, p.params_str): role for role, p in ((k, parse_spec(s)) for k, s in specs.items())}
-    by: dict[tuple[str, str, int], list[dict]] = defaultdict(list)
+    by: dict[tuple[str, str, int], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         by[(set_of.get(r["instance_hash"], "?"), row_label(r), r["n_users"])].append(r)
     host = meta["end"]["host"]

@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.harness import run_sweep
+from lavp_bench.harness.record import Rows
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.instance import Instance
 from lavp_bench.reports.draw import draw_instance
@@ -74,26 +77,26 @@ def reproduce_paper(out: str | Path, *, budget: str = "small", workers: int = 2,
 
 # ------------------------------------------------------------------------------------ helpers
 
-def _ok(rows: list[dict], inst: Instance, solver: str) -> list[dict]:
+def _ok(rows: Rows, inst: Instance, solver: str) -> list[Mapping[str, Any]]:
     return [r for r in rows if r["instance_hash"] == inst.content_hash and r["instance"] == inst.name
             and r["solver"] == solver and r["status"] == "ok"]
 
 
-def _runs(rows: list[dict], inst: Instance, solver: str) -> list[dict]:
+def _runs(rows: Rows, inst: Instance, solver: str) -> list[Mapping[str, Any]]:
     return [r for r in rows if r["instance_hash"] == inst.content_hash and r["instance"] == inst.name
             and r["solver"] == solver]
 
 
-def _mean(rows: list[dict], key: str) -> float | None:
+def _mean(rows: Rows, key: str) -> float | None:
     vals = [r[key] for r in rows if r.get(key) is not None]
     return statistics.fmean(vals) if vals else None
 
 
-def _status(rows_all: list[dict]) -> str:
+def _status(rows_all: list[Mapping[str, Any]]) -> str:
     return rows_all[0]["status"] if rows_all else "not run"
 
 
-def dqn_spec(rows: list[dict]) -> str:
+def dqn_spec(rows: Rows) -> str:
     """The DQN runs' spec with its preset named (``dqn:preset=small``; no preset given = ``tuned``), for
     every DQN label: what each preset observes and is given is tabled in results/dqn/README.md."""
     params = sorted({r["params"] or "" for r in rows if r["solver"] == "dqn"})
@@ -109,7 +112,7 @@ def _table2_cases(groups: dict[str, list[Instance]]) -> list[tuple[int, str, Ins
     return sorted(cases, key=lambda c: (c[0], c[1]))
 
 
-def _table2(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _table2(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     dqn = f"DQN ({dqn_spec(rows)})"
     header = ["case", "instance", "map", "exact optimum", "DL-ACO time s", "DL-ACO distance", "DL-ACO gap %",
               f"{dqn} training s", f"{dqn} testing s", f"{dqn} distance", f"{dqn} gap %", "OR-Tools distance",
@@ -145,7 +148,7 @@ def _table2(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     return {"table2.md": md, "table2.csv": csv_path}
 
 
-def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _fig7(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     hashes = {(i.content_hash, i.name) for i in groups["fig7"]}
     sel = [r for r in rows if (r["instance_hash"], r["instance"]) in hashes]
     csv_path = out / "fig7.csv"
@@ -155,7 +158,7 @@ def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
             ok = [r for r in sel if r["solver"] == solver and r["n_users"] == n and r["status"] == "ok"]
             if not ok:
                 continue
-            per_inst: dict[str, list[dict]] = {}
+            per_inst: dict[str, list[Mapping[str, Any]]] = {}
             for r in ok:
                 per_inst.setdefault(r["instance"], []).append(r)
             ds = [statistics.fmean(x["distance"] for x in rs) for rs in per_inst.values()]
@@ -172,7 +175,7 @@ def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     return {"fig7.csv": csv_path, **({"fig7.png": png} if png else {})}
 
 
-def _fig4(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _fig4(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     """DQN accumulated reward per episode, on the Fig. 5(a) stand-in-map case (first seed)."""
     inst = next(i for i in groups["fig5"] if i.name == "fig5a-city")
     runs = sorted((r for r in _runs(rows, inst, "dqn") if r.get("stats")), key=lambda r: r["seed"])
@@ -184,7 +187,7 @@ def _fig4(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     return {"fig4.csv": csv_path, "fig4.png": png}
 
 
-def _routes(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _routes(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     written = {}
     for inst in groups["fig5"]:
         case, map_tag = inst.name[4], inst.name.split("-")[1]
@@ -203,7 +206,7 @@ def _routes(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     return written
 
 
-def _pair_check(rows: list[dict], groups: dict) -> tuple[int, int]:
+def _pair_check(rows: Rows, groups: dict) -> tuple[int, int]:
     """How many DL-ACO layer-1 pair distances equal the exact shortest path (1e-9), over the Fig. 5 cases."""
     same = total = 0
     for inst in groups["fig5"]:
@@ -218,7 +221,7 @@ def _pair_check(rows: list[dict], groups: dict) -> tuple[int, int]:
     return same, total
 
 
-def _summary(rows: list[dict], groups: dict, out: Path, *, budget: Budget, wall_s: float) -> Path:
+def _summary(rows: Rows, groups: dict, out: Path, *, budget: Budget, wall_s: float) -> Path:
     cases = [inst for _, _, inst in _table2_cases(groups)]
     dl = {i.name: _mean(_ok(rows, i, "dlaco"), "distance") for i in cases}
     dq = {i.name: _mean(_ok(rows, i, "dqn"), "distance") for i in cases}

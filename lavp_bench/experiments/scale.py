@@ -44,7 +44,7 @@ import json
 import statistics
 import time
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -72,6 +72,7 @@ from lavp_bench.experiments.presets import (
     exact_spec,
 )
 from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, read_movingai
 from lavp_bench.model.solver import parse_spec
@@ -285,15 +286,15 @@ def run_scale(out: str | Path, cfg: ScaleConfig = SCALE_FULL, *, db: str | Path 
     return run_experiment(Scale(cfg, command), out, db=db, progress=progress)
 
 
-def _is_users(r: dict[str, Any]) -> bool:
+def _is_users(r: Mapping[str, Any]) -> bool:
     return r["instance"].startswith("users-")
 
 
-def _side(r: dict[str, Any]) -> int:
+def _side(r: Mapping[str, Any]) -> int:
     return int(r["grid"].split("x")[0])
 
 
-def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp_mem: dict[int, dict],
+def _scale_reports(rows: Rows, plan: list[PlanEntry], cfg: ScaleConfig, dp_mem: dict[int, dict],
                    out: Path, meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
     order = plan_order(plan)
@@ -358,7 +359,7 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
     return written
 
 
-def _same_distance(rows: list[dict], spec_a: str, spec_b: str) -> tuple[int, int] | None:
+def _same_distance(rows: Rows, spec_a: str, spec_b: str) -> tuple[int, int] | None:
     """On how many instances two solver specs' ok runs (seed 0) have the same checked distance."""
     a, b = parse_spec(spec_a), parse_spec(spec_b)
     da = {(r["instance_hash"], r["instance"]): r["distance"] for r in rows
@@ -371,12 +372,12 @@ def _same_distance(rows: list[dict], spec_a: str, spec_b: str) -> tuple[int, int
     return sum(abs(da[k] - db[k]) <= 1e-9 * max(1.0, db[k]) for k in both), len(both)
 
 
-def _ompl_note(srows: list[dict]) -> str:
+def _ompl_note(srows: list[Mapping[str, Any]]) -> str:
     """Where OMPL planned, how many pairs were straight segments, and why its time is what it is."""
     runs = [r for r in srows if r["solver"] == "ompl"]
     if not runs:
         return ""
-    by: dict[int, list[dict]] = defaultdict(list)
+    by: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
     for r in runs:
         by[_side(r)].append(r)
     parts = []
@@ -418,12 +419,12 @@ def _scale_setup(cfg: ScaleConfig) -> str:
     return "## Setup\n\n" + "\n".join(f"- {n}" for n in notes)
 
 
-def _dp_section(urows: list[dict], cfg: ScaleConfig, dp_mem: dict[int, dict], out: Path, parts: list[str]) -> dict:
+def _dp_section(urows: list[Mapping[str, Any]], cfg: ScaleConfig, dp_mem: dict[int, dict], out: Path, parts: list[str]) -> dict:
     written: dict[str, Path] = {}
     exact = [r for r in urows if r["solver"] == "exact"]
     if not exact:
         return written
-    by_n: dict[int, list[dict]] = defaultdict(list)
+    by_n: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
     for r in exact:
         by_n[r["n_users"]].append(r)
     header = ["N", "states 3^N", "status", "DP time s (mean)", "DP time s (max)", "path layer s", "probe DP s",
@@ -497,13 +498,13 @@ def _dp_section(urows: list[dict], cfg: ScaleConfig, dp_mem: dict[int, dict], ou
     return written
 
 
-def _ortools_section(urows: list[dict], cfg: ScaleConfig, out: Path, parts: list[str]) -> dict:
+def _ortools_section(urows: list[Mapping[str, Any]], cfg: ScaleConfig, out: Path, parts: list[str]) -> dict:
     written: dict[str, Path] = {}
     orows = [r for r in urows if r["solver"] == "ortools"]
     if not orows:
         return written
     labels = sorted({row_label(r) for r in orows}, key=lambda s: (("cpsat" in s), float(s.split()[2])))
-    by: dict[tuple[int, str], list[dict]] = defaultdict(list)
+    by: dict[tuple[int, str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in orows:
         by[(r["n_users"], row_label(r))].append(r)
     ns = sorted({r["n_users"] for r in orows})
@@ -577,7 +578,7 @@ def _ortools_section(urows: list[dict], cfg: ScaleConfig, out: Path, parts: list
     return written
 
 
-def _growth_table(urows: list[dict], srows: list[dict], order: dict[str, int]) -> tuple[list[str], list[list[Any]]]:
+def _growth_table(urows: list[Mapping[str, Any]], srows: list[Mapping[str, Any]], order: dict[str, int]) -> tuple[list[str], list[list[Any]]]:
     header = ["solver", "sweep", "points", "range", "k (time ~ x^k)", "time at smallest s", "time at largest s"]
     table = []
     for name, rows, xkey, lo in (("users", urows, lambda r: r["n_users"], 2), ("sizes", srows, _side, 1)):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import statistics
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from lavp_bench.experiments.driver import (
 )
 from lavp_bench.experiments.presets import DLACO_SEQUENCING, GAP_EPS, RUNS_CSV_COLUMNS
 from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
 from lavp_bench.reports.frame import mean_series, status_note
@@ -104,7 +106,7 @@ def run_tsppd(out: str | Path, cfg: TsppdConfig = TSPPD_FULL, *, db: str | Path 
     return run_experiment(Tsppd(cfg, command), out, db=db, progress=progress)
 
 
-def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, instances: list[Instance], out: Path,
+def _tsppd_reports(rows: Rows, plan: list[PlanEntry], cfg: TsppdConfig, instances: list[Instance], out: Path,
                    meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
     order = plan_order(plan)
@@ -113,7 +115,7 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
     n_by_size: dict[int, int] = defaultdict(int)
     for i in instances:
         n_by_size[i.n_users] += 1
-    by: dict[tuple[int, str], list[dict]] = defaultdict(list)
+    by: dict[tuple[int, str], list[Mapping[str, Any]]] = defaultdict(list)
     kinds: dict[int, dict[str, set]] = defaultdict(lambda: defaultdict(set))
     for r in rows:
         by[(r["n_users"], row_label(r))].append(r)
@@ -188,8 +190,9 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
             + markdown_table(gh, gt),
             "## Time by size (solver prep + solve, seconds)\n\n" + markdown_table(th, tt)]
     written.update(write_markdown(out, "tsppd", text))
-    gaps = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"], lambda r: r.get("gap_pct"))
-    p = line_plot(gaps, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
+    gap_series = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"],
+                             lambda r: r.get("gap_pct"))
+    p = line_plot(gap_series, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
               title="Grubhub TSPPD: gap by size", logx=False, logy=False, order=order)
     if p:
         written["tsppd_gap.png"] = p

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import typing
+from collections.abc import Mapping, Sequence
 from typing import Annotated, Any, TypedDict
 
 STORED, DERIVED, REPORT, JSON = "stored", "derived", "report", "json"
@@ -63,6 +64,9 @@ class RunRecord(TypedDict, total=False):
     created_at: Annotated[str, STORED, REPORT]  # ISO 8601, UTC
     run_key: Annotated[str, STORED]  # unique per (instance, solver, params, seed): what a resumed sweep skips
 
+
+#: What readers of runs accept: stored records, CSV rows, or plain dicts with the same keys.
+Rows = Sequence[Mapping[str, Any]]
 
 _HINTS = typing.get_type_hints(RunRecord, include_extras=True)
 

@@ -11,7 +11,7 @@ from datetime import datetime, timezone
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from lavp_bench.harness.record import RunRecord
 from lavp_bench.harness.tasks import Outcome, RunTask
@@ -24,7 +24,7 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
     """The run record for one outcome; the walk is replayed by the route check here."""
     inst, out = task.instance, outcome.output
     cls = get_solver_class(task.spec.name)
-    row: RunRecord = {
+    row: dict[str, Any] = {  # filled step by step below; a RunRecord when returned
         "instance": inst.name, "instance_hash": inst.content_hash, "n_users": inst.n_users, "grid": inst.grid_label,
         "solver": task.spec.name, "params": task.spec.params_str, "seed": task.seed,
         "is_reference": cls.reference, "wall_s": outcome.wall_s,
@@ -36,7 +36,7 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
         row.update(status=outcome.failure or "error", message=outcome.message)
         if outcome.attempts > 1:
             row["stats"] = {"attempts": outcome.attempts}
-        return row
+        return cast(RunRecord, row)
     row.update(status=out.status, message=out.message, prep_s=out.prep_s, solve_s=out.solve_s,
                claimed_distance=out.claimed_distance, bound=out.bound, stats=_jsonable(out.stats))
     if outcome.attempts > 1:  # the run was retried after its worker died: worth knowing when timing it
@@ -44,14 +44,14 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
     if out.continuous:
         row["distance_kind"] = "continuous"
     if out.walk is None:
-        return row
+        return cast(RunRecord, row)
     row["walk"] = _jsonable(out.walk)
     if out.status != "ok":
-        return row
-    check = _check(inst, out)
+        return cast(RunRecord, row)
+    check = _check(inst, out, out.walk)
     if not check.valid:
         row.update(status="invalid", message=f"route check failed at step {check.step}: {check.violation}")
-        return row
+        return cast(RunRecord, row)
     row.update(distance=check.distance, order=check.order, proven_optimal=out.proven_optimal)
     if check.wait:
         row.update(wait_mean=sum(check.wait) / len(check.wait), wait_max=max(check.wait),
@@ -61,15 +61,15 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
         # a "proof" about another walk than the one returned is no proof
         row.update(proven_optimal=False, message=f"claimed {out.claimed_distance:.6f} but the walk measures "
                    f"{check.distance:.6f}; proof dropped")
-    return row
+    return cast(RunRecord, row)
 
 
-def _check(instance: Instance, out: SolverOutput):
+def _check(instance: Instance, out: SolverOutput, walk: list[Any]) -> Any:
     if out.continuous:
         from lavp_bench.algorithms.continuous import check_continuous_route  # continuous geometry only when needed
 
-        return check_continuous_route(instance, out.walk)
-    return check_route(instance, out.walk)
+        return check_continuous_route(instance, walk)
+    return check_route(instance, walk)
 
 
 def _jsonable(v: Any) -> Any:

@@ -395,8 +395,9 @@ def add_reference_columns(rows: list[RunRecord]) -> list[RunRecord]:
         if r["status"] == "ok" and r["distance"] is not None:
             key = "proven" if r.get("proven_optimal") else "best-known"
             ref[key] = min(ref.get(key, math.inf), r["distance"])
-        if r.get("bound") is not None:
-            ref["bound"] = max(ref.get("bound", -math.inf), r["bound"])
+        bound = r.get("bound")
+        if bound is not None:
+            ref["bound"] = max(ref.get("bound", -math.inf), bound)
     for r in rows:
         ref = refs.get((r["instance_hash"], r.get("distance_kind") or "grid"), {})
         kind = next((k for k in ("proven", "best-known", "bound") if k in ref), None)

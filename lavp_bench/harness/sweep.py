@@ -7,7 +7,7 @@ import importlib
 import math
 import signal
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,12 +107,12 @@ def run_sweep(instances: Sequence[Instance], specs: Iterable[SolverSpec | str], 
     if isinstance(seeds, int) and seeds < 1:
         raise LavpError(f"seeds must be at least 1, got {seeds}")
     load_solver_modules()
-    specs = [portable_spec(parse_spec(s) if isinstance(s, str) else s) for s in specs]
+    spec_list = [portable_spec(parse_spec(s) if isinstance(s, str) else s) for s in specs]
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
     store = db if isinstance(db, ResultStore) else ResultStore(db)
     summary = SweepSummary()
     try:
-        tasks = plan_runs(instances, specs, seed_list)
+        tasks = plan_runs(instances, spec_list, seed_list)
         summary.planned = len(tasks)
         stored = store.run_statuses()
         if retry_failed:  # only this sweep's failed runs: other sweeps' rows in the db are theirs
@@ -187,7 +187,7 @@ def _progress(total: int, enabled: bool):
 class RunResult:
     """The checked result of :func:`solve` (same fields as a run row)."""
 
-    row: dict[str, Any]
+    row: Mapping[str, Any]
     output: SolverOutput | None
 
     @property

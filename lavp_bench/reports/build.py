@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from lavp_bench.harness.record import Rows
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.reports.markdown import markdown_report
 from lavp_bench.reports.tables import write_csv
@@ -42,7 +43,7 @@ def build_reports(db: str | Path, *, csv_path: str | Path | None = None, markdow
     return written
 
 
-def write_figures(rows: list[dict], out_dir: str | Path, *, fmt: str = "png", dpi: int | None = None) -> dict[str, Path]:
+def write_figures(rows: Rows, out_dir: str | Path, *, fmt: str = "png", dpi: int | None = None) -> dict[str, Path]:
     """Every report figure of ``rows`` into ``out_dir`` (see :func:`build_reports`)."""
     from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
     from lavp_bench.reports.frame import runs_frame

@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.harness.record import Rows
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
 from lavp_bench.reports.stats import fmt, fmt_s
 from lavp_bench.reports.style import label_order
@@ -44,7 +45,7 @@ def _pd():
     return pd
 
 
-def runs_frame(rows: Sequence[dict[str, Any]], *, with_walk: bool = False):
+def runs_frame(rows: Rows, *, with_walk: bool = False):
     """The DataFrame of run rows as :meth:`ResultStore.rows` returns them (see the module docstring)."""
     pd = _pd()
     cols = list(FRAME_COLUMNS) + (["walk"] if with_walk else [])
@@ -220,7 +221,7 @@ def grouped_table(rows: Sequence[Mapping[str, Any]], xkey: Callable[[Mapping[str
         table.append([v["solver"], v["x"], v["runs"], v["ok"], v["not ok"], fmt_s(v["mean time s"]),
                       fmt_s(v["max time s"]), fmt_s(v["mean wall s"]), fmt(v["mean gap %"], 2), fmt(v["max gap %"], 2),
                       v["gap vs"], (v["note"] or "").replace("|", "/")[:110]])
-    table.sort(key=lambda line: (order.get(line[0], 99), line[0], line[1]))
+    table.sort(key=lambda line: (order.get(str(line[0]), 99), str(line[0]), line[1]))
     return header, table
 
 

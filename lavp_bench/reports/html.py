@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.harness.record import Rows
 from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
 from lavp_bench.reports.frame import SUMMARY_COLUMNS, per_instance_frame, runs_frame, summary_frame, table2_frame
 from lavp_bench.reports.headers import commit_label
@@ -103,7 +104,7 @@ def _figure(fig_id: str, fig, caption: str) -> str:
     return (f'<figure id="{fig_id}">{svg_text(fig)}<figcaption>{html.escape(caption)}</figcaption></figure>')
 
 
-def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report", source: str | None = None) -> str:
+def html_report(rows: Rows, *, title: str = "lavp-bench report", source: str | None = None) -> str:
     """The report page as a string (see the module docstring)."""
     df = runs_frame(rows)
     styles = solver_styles(df["label"].unique()) if len(df) else {}
@@ -169,7 +170,7 @@ def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report",
             + f"\n<script>{_JS}</script>\n</body></html>\n")
 
 
-def write_html(rows: list[dict[str, Any]], path: str | Path, *, title: str = "lavp-bench report",
+def write_html(rows: Rows, path: str | Path, *, title: str = "lavp-bench report",
                source: str | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.harness.record import Rows
 from lavp_bench.reports.style import label_order, legend_outside, marks_optimum, pyplot, save, solver_styles, style_for
 from lavp_bench.reports.tables import DISTANCE_KIND_NOTE, solver_label
 
@@ -62,7 +63,7 @@ def line_plot(series: dict[str, dict[float, float]], path: Path, *, xlabel: str,
     return save(fig, path, fmt=fmt, dpi=dpi)
 
 
-def distance_by_users(rows: list[dict[str, Any]], kind: str = "grid") -> dict[str, dict[int, list[float]]]:
+def distance_by_users(rows: Rows, kind: str = "grid") -> dict[str, dict[int, list[float]]]:
     """``label -> N -> checked distances`` of ok runs (per instance, mean over seeds)."""
     per: dict[tuple, list[float]] = defaultdict(list)
     for r in rows:
@@ -78,7 +79,7 @@ def distance_by_users(rows: list[dict[str, Any]], kind: str = "grid") -> dict[st
 FIG7_ERROR_BARS = "error bars: ±1 std over instances (each instance: mean over seeds)"
 
 
-def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", styles: dict | None = None,
+def distance_vs_users_figure(rows: Rows, *, kind: str = "grid", styles: dict | None = None,
                              title: str = "Distance vs number of users (Fig. 7)"):
     """Fig. 7 as a figure (None if nothing to plot): mean checked distance vs N, one series per
     solver; error bars = ±1 population std over the instances of that N (each instance: the mean
@@ -113,7 +114,7 @@ def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", 
     return fig
 
 
-def plot_distance_vs_users(rows: list[dict[str, Any]], path: str | Path, *, kind: str = "grid",
+def plot_distance_vs_users(rows: Rows, path: str | Path, *, kind: str = "grid",
                            title: str = "Distance vs number of users (Fig. 7)", styles: dict | None = None,
                            fmt: str | None = None, dpi: int | None = None) -> Path | None:
     """Fig. 7 written to ``path`` (see :func:`distance_vs_users_figure`); None if nothing to plot."""
