@@ -1,4 +1,4 @@
-"""Tests of the DL-ACO solver (solvers/dlaco.py, kernels in solvers/dlaco_paths.py).
+"""Tests of the DL-ACO solver (solvers/dlaco/solver.py, numba kernels in solvers/dlaco/kernels.py).
 
 Each documented modelling choice has a test on a map built so that the choice shows: a 1-wide
 corridor (tabu memory), a dead-end pocket that lures octile-guided ants (die vs backtrack, exact

@@ -38,6 +38,7 @@ def test_declarations(name):
     assert cls.colour is None or (cls.colour.startswith("#") and len(cls.colour) == 7)
 
 
+@pytest.mark.slow  # trains a small DQN and loads every solver: ~1 min on a shared 2-core machine
 @pytest.mark.parametrize("instance", [GRID, MATRIX], ids=["grid", "matrix"])
 @pytest.mark.parametrize("name", solver_names())
 def test_every_solver_runs(name, instance):

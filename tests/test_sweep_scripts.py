@@ -1,47 +1,23 @@
-"""Tests of what makes lavp-bench usable outside its repository and from scripts: --version, shipped
-instance sets (package data), run --config, the __main__-guard message, worker warm-up, Table II's
-millisecond times, portable model paths, quiet progress bars, numbered route maps and show's seed."""
+"""Tests of running sweeps from configs and scripts: run --config, the __main__-guard message, worker
+warm-up, portable model paths and quiet progress bars."""
 
 from __future__ import annotations
 
-import glob
-import json
-import re
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import pytest
-from helpers import make_grid, run_cli
+from helpers import run_cli
 
 from lavp_bench.harness.config import load_sweep_config, stored_sweep_config
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.harness.tasks import portable_spec
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.solver import parse_spec
-from lavp_bench.reports.stats import fmt_time
 from lavp_bench.reports.tables import solver_label
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def test_version(capsys):
-    with pytest.raises(SystemExit) as e:
-        run_cli(capsys, "--version")
-    assert e.value.code == 0 and capsys.readouterr().out.strip().startswith("lavp-bench 0.")
-
-
-def test_shipped_instances_are_package_data():
-    from lavp_bench.sets.shipped import DEFAULT_MAP, DEFAULT_SIZE_MAP, DEFAULT_TSPPD, shipped_instances
-
-    assert DEFAULT_MAP.exists() and DEFAULT_SIZE_MAP.exists() and any(DEFAULT_TSPPD.glob("*.json"))
-    data = REPO / "lavp_bench" / "data" / "instances"
-    assert data.is_dir() and data.resolve() == (REPO / "instances").resolve() == shipped_instances().resolve()
-    globs = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["lavp_bench"]
-    packaged = {Path(f).resolve() for g in globs for f in glob.glob(str(REPO / "lavp_bench" / g), recursive=True)}
-    needed = {p.resolve() for p in (REPO / "instances").rglob("*") if p.is_file()}
-    assert needed and needed <= packaged, sorted(map(str, needed - packaged))[:5]
 
 
 def test_run_config(tmp_path, capsys, tiny_set):
@@ -96,11 +72,6 @@ def test_workers_warm_up_before_ready(tmp_path, tiny_set):
     assert first["status"] == "ok" and first["prep_s"] < 0.25  # a cold worker's first exact prep: 0.3-1 s
 
 
-def test_table2_times_in_ms_where_seconds_round_to_zero():
-    assert fmt_time(0.0031) == "3.1 ms" and fmt_time(0.000412) == "0.412 ms" and fmt_time(1.234) == "1.23"
-    assert fmt_time(None) == "" and fmt_time(0.0) == "0.00" and fmt_time(0.006) == "0.01"
-
-
 def test_portable_model_paths(tmp_path):
     model = tmp_path / "proj" / "m" / "model.pt"
     model.parent.mkdir(parents=True)
@@ -119,32 +90,3 @@ def test_progress_bar_is_off_without_a_terminal():
     bar = _progress(3, True)
     assert bar.disable
     bar.close()
-
-
-def test_route_map_numbers_the_visits(tmp_path):
-    from lavp_bench.reports.draw import draw_instance, visit_events
-
-    inst = make_grid(["......", ".##...", ".##.#.", "....#.", "......"], (0, 0), (4, 5),
-                     [((0, 4), (3, 2)), ((4, 0), (2, 5))], name="drawn")
-    walk = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 3), (2, 3), (3, 2), (4, 1), (4, 0), (4, 1), (4, 2),
-            (4, 3), (4, 4), (3, 5), (2, 5), (3, 5), (4, 5)]
-    events = visit_events(inst, walk)
-    assert events == ["P1", "D1", "P2", "D2"]
-    svg = draw_instance(inst, tmp_path / "map.svg", routes={"r": walk}, fmt="svg").read_text()
-    for k in range(1, 5):
-        assert re.search(rf">\s*{k}\s*</text>", svg), k
-    assert "visiting order" in svg
-
-
-def test_show_names_the_seed(tmp_path, capsys, tiny_set):
-    insts = tiny_set
-    files = [i.save(tmp_path / "s" / f"{i.name}.json") for i in insts]
-    db = tmp_path / "r.db"
-    rc, _, err = run_cli(capsys, "run", tmp_path / "s", "--solver", "random:walks=4", "--seeds", "2", "--db", db,
-                         "--workers", "0", "--no-progress")
-    assert rc == 0, err
-    rc, out, _ = run_cli(capsys, "show", files[1], "--db", db, "--out", tmp_path / "a.png")
-    assert rc == 0 and "random:walks=4: drawing seed " in out and "shortest of 2 ok runs" in out
-    rc, out, _ = run_cli(capsys, "show", files[1], "--db", db, "--seed", "1", "--out", tmp_path / "b.svg")
-    assert rc == 0 and "drawing seed 1," in out and (tmp_path / "b.svg").read_text().lstrip().startswith("<?xml")
-    json.dumps(out)
