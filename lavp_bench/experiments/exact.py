@@ -20,16 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.experiments.driver import (
-    BenchResult,
-    Experiment,
-    Finished,
-    plan_order,
-    run_experiment,
-    run_order,
-    write_markdown,
-    write_meta,
-)
+from lavp_bench.experiments import driver
 from lavp_bench.experiments.presets import RUNS_CSV_COLUMNS
 from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.harness.record import Rows
@@ -124,7 +115,7 @@ def exact_plan(cfg: ExactBenchConfig, sets: dict[str, list[Instance]]) -> list[P
     return [(s, i) for s, i in plan if i]
 
 
-class ExactBench(Experiment):
+class ExactBench(driver.Experiment):
     """``bench exact`` as :class:`ExactBenchConfig` says."""
 
     name = "exact"
@@ -139,16 +130,16 @@ class ExactBench(Experiment):
     def plan(self, instances: dict[str, list[Instance]]) -> list[PlanEntry]:
         return exact_plan(self.cfg, instances)
 
-    def reports(self, done: Finished) -> dict[str, Path]:
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
         set_of = {i.content_hash: name for name, insts in done.instances.items() for i in insts}
         return _reports(done.rows, done.plan, self.cfg, set_of, done.out, done.meta, self.command)
 
 
 def run_exact_bench(out: str | Path, cfg: ExactBenchConfig = EXACT_FULL, *, db: str | Path | None = None,
-                    progress: bool = True, command: str = "lavp-bench bench exact") -> BenchResult:
+                    progress: bool = True, command: str = "lavp-bench bench exact") -> driver.BenchResult:
     """Run (or resume) the benchmark into ``db`` (default ``OUT/exact.db``) and write ``exact.md``,
     ``exact_proof.csv``, ``exact_heuristics.csv``, ``exact_traces.json``, ``runs.csv`` and the plots."""
-    return run_experiment(ExactBench(cfg, command), out, db=db, progress=progress)
+    return driver.run_experiment(ExactBench(cfg, command), out, db=db, progress=progress)
 
 
 def _role(label: str, roles: dict[str, str]) -> str:
@@ -197,7 +188,7 @@ def _summary(pt: list[list[Any]], series: dict[str, dict[str, dict[float, float]
 def _reports(rows: Rows, plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: dict[str, str], out: Path,
              meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     specs = method_specs(cfg)
     roles = {setting_label(p.name, p.params_str): role for role, p in ((k, parse_spec(s)) for k, s in specs.items())}
     by: dict[tuple[str, str, int], list[Mapping[str, Any]]] = defaultdict(list)
@@ -238,10 +229,10 @@ def _reports(rows: Rows, plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: d
                    f"{fmt(statistics.fmean(at_most), 2)} / {fmt(max(at_most), 2)}" if at_most else ""])
     written["exact_proof.csv"] = write_table_csv(out / "exact_proof.csv", ph, pt)
     written["exact_heuristics.csv"] = write_table_csv(out / "exact_heuristics.csv", hh, ht)
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     traces = [{"instance": r["instance"], "n_users": r["n_users"], "solver": row_label(r),
                "trace": (r.get("stats") or {}).get("trace")}
-              for r in sorted(rows, key=run_order) if r["solver"] == "exact"]
+              for r in sorted(rows, key=driver.run_order) if r["solver"] == "exact"]
     (out / "exact_traces.json").write_text(json.dumps(traces, separators=(",", ":")) + "\n")
     written["exact_traces.json"] = out / "exact_traces.json"
     budget = f"budget {cfg.budget:g} s per run, {host}"
@@ -278,7 +269,7 @@ def _reports(rows: Rows, plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: d
             "## Summary\n\n" + "\n".join(summary),
             "## Time to proof\n\n" + markdown_table(ph, pt),
             "## Heuristics against the proof or the bound\n\n" + markdown_table(hh, ht)]
-    written.update(write_markdown(out, "exact", text))
-    written.update(write_meta(out, "exact", meta, cfg))
+    written.update(driver.write_markdown(out, "exact", text))
+    written.update(driver.write_meta(out, "exact", meta, cfg))
     return written
 

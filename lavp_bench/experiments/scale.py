@@ -52,16 +52,7 @@ from typing import Any
 import numpy as np
 
 from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS, dp_memory_bytes
-from lavp_bench.experiments.driver import (
-    BenchResult,
-    Experiment,
-    Finished,
-    plan_order,
-    run_experiment,
-    run_order,
-    write_markdown,
-    write_meta,
-)
+from lavp_bench.experiments import driver
 from lavp_bench.experiments.presets import (
     DLACO_BIG_MAP,
     DLACO_OCTILE_BIG_MAP,
@@ -252,7 +243,7 @@ def _dp_memory(users: list[Instance], cfg: ScaleConfig, path: Path) -> dict[int,
     return {n: done[n] for n in firsts if n in done}
 
 
-class Scale(Experiment):
+class Scale(driver.Experiment):
     """``bench scale`` as :class:`ScaleConfig` says."""
 
     name = "scale"
@@ -274,16 +265,16 @@ class Scale(Experiment):
         cfg = self.cfg
         return _dp_memory(instances[0], cfg, out / "dp_memory.json") if cfg.dp_probe and "exact" in cfg.solvers else {}
 
-    def reports(self, done: Finished) -> dict[str, Path]:
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
         return _scale_reports(done.rows, done.plan, self.cfg, done.extra, done.out, done.meta, self.command)
 
 
 def run_scale(out: str | Path, cfg: ScaleConfig = SCALE_FULL, *, db: str | Path | None = None, progress: bool = True,
-              command: str = "lavp-bench bench scale") -> BenchResult:
+              command: str = "lavp-bench bench scale") -> driver.BenchResult:
     """Run (or resume) ``bench scale`` into ``db`` (default ``OUT/scale.db``) and write its tables
     and plots into ``out``: ``scale.md``, ``users.csv``, ``sizes.csv``, ``dp.csv``, ``ortools.csv``,
     ``growth.csv``, ``runs.csv`` and ``*.png``."""
-    return run_experiment(Scale(cfg, command), out, db=db, progress=progress)
+    return driver.run_experiment(Scale(cfg, command), out, db=db, progress=progress)
 
 
 def _is_users(r: Mapping[str, Any]) -> bool:
@@ -297,10 +288,10 @@ def _side(r: Mapping[str, Any]) -> int:
 def _scale_reports(rows: Rows, plan: list[PlanEntry], cfg: ScaleConfig, dp_mem: dict[int, dict],
                    out: Path, meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     urows = [r for r in rows if _is_users(r)]
     srows = [r for r in rows if not _is_users(r)]
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     parts = [bench_header("Cost growth: wall time and gap as users and the map grow", command, meta), _scale_setup(cfg)]
 
     # --- users
@@ -354,8 +345,8 @@ def _scale_reports(rows: Rows, plan: list[PlanEntry], cfg: ScaleConfig, dp_mem: 
                      "log(side) (map sweep): time ~ N^k. OR-Tools and OMPL are left out: OR-Tools searches until its "
                      "time limit, OMPL spends its time per pair on every pair without a straight line (see above). "
                      "The DP grows exponentially, see its per-user factor above.\n\n" + markdown_table(gh, gt))
-    written.update(write_markdown(out, "scale", parts))
-    written.update(write_meta(out, "scale", meta, cfg))
+    written.update(driver.write_markdown(out, "scale", parts))
+    written.update(driver.write_meta(out, "scale", meta, cfg))
     return written
 
 

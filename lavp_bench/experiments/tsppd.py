@@ -10,16 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.experiments.driver import (
-    BenchResult,
-    Experiment,
-    Finished,
-    plan_order,
-    run_experiment,
-    run_order,
-    write_markdown,
-    write_meta,
-)
+from lavp_bench.experiments import driver
 from lavp_bench.experiments.presets import DLACO_SEQUENCING, GAP_EPS, RUNS_CSV_COLUMNS
 from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.harness.record import Rows
@@ -80,7 +71,7 @@ def _tsppd_instances(cfg: TsppdConfig) -> list[Instance]:
     return insts
 
 
-class Tsppd(Experiment):
+class Tsppd(driver.Experiment):
     """``bench tsppd`` as :class:`TsppdConfig` says."""
 
     name = "tsppd"
@@ -95,21 +86,21 @@ class Tsppd(Experiment):
     def plan(self, instances: list[Instance]) -> list[PlanEntry]:
         return tsppd_plan(self.cfg, instances)
 
-    def reports(self, done: Finished) -> dict[str, Path]:
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
         return _tsppd_reports(done.rows, done.plan, self.cfg, done.instances, done.out, done.meta, self.command)
 
 
 def run_tsppd(out: str | Path, cfg: TsppdConfig = TSPPD_FULL, *, db: str | Path | None = None, progress: bool = True,
-              command: str = "lavp-bench bench tsppd") -> BenchResult:
+              command: str = "lavp-bench bench tsppd") -> driver.BenchResult:
     """Run (or resume) the TSPPD benchmark into ``db`` (default ``OUT/tsppd.db``) and write
     ``tsppd.md``, ``tsppd_gaps.csv``, ``tsppd_times.csv``, ``runs.csv`` and plots into ``out``."""
-    return run_experiment(Tsppd(cfg, command), out, db=db, progress=progress)
+    return driver.run_experiment(Tsppd(cfg, command), out, db=db, progress=progress)
 
 
 def _tsppd_reports(rows: Rows, plan: list[PlanEntry], cfg: TsppdConfig, instances: list[Instance], out: Path,
                    meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     labels = sorted({row_label(r) for r in rows}, key=lambda s: (order.get(s, 99), s))
     others = [lb for lb in labels if lb != "exact"]
     n_by_size: dict[int, int] = defaultdict(int)
@@ -147,7 +138,7 @@ def _tsppd_reports(rows: Rows, plan: list[PlanEntry], cfg: TsppdConfig, instance
         tt.append(tline)
     written["tsppd_gaps.csv"] = write_table_csv(out / "tsppd_gaps.csv", gh, gt)
     written["tsppd_times.csv"] = write_table_csv(out / "tsppd_times.csv", th, tt)
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     # summary lines, computed
     ex_all = [r for r in rows if r["solver"] == "exact"]
     proven_ex = [r for r in ex_all if r["status"] == "ok" and r.get("proven_optimal")]
@@ -189,7 +180,7 @@ def _tsppd_reports(rows: Rows, plan: list[PlanEntry], cfg: TsppdConfig, instance
             "## Gap by size\n\nEach cell: mean / max gap %, (runs at the reference value / runs).\n\n"
             + markdown_table(gh, gt),
             "## Time by size (solver prep + solve, seconds)\n\n" + markdown_table(th, tt)]
-    written.update(write_markdown(out, "tsppd", text))
+    written.update(driver.write_markdown(out, "tsppd", text))
     gap_series = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"],
                              lambda r: r.get("gap_pct"))
     p = line_plot(gap_series, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
@@ -201,5 +192,5 @@ def _tsppd_reports(rows: Rows, plan: list[PlanEntry], cfg: TsppdConfig, instance
               title="Grubhub TSPPD: time by size", order=order)
     if p:
         written["tsppd_time.png"] = p
-    written.update(write_meta(out, "tsppd", meta, cfg))
+    written.update(driver.write_meta(out, "tsppd", meta, cfg))
     return written

@@ -19,7 +19,8 @@ mode=${1:-check}
 
 # Every registered solver's declared regression runs (Solver.regression_specs), so a plug-in that
 # declares some is swept too; solvers that declare none are named.
-mapfile -t SOLVERS < <("$BIN/python" -c 'from lavp_bench.model.solver import regression_specs as r; print(*r(), sep="\n")')
+specs=$("$BIN/python" -c 'from lavp_bench.model.solver import regression_specs as r; print(*r(), sep="\n")')
+mapfile -t SOLVERS <<< "$specs"
 "$BIN/python" -c 'from lavp_bench.model.solver import get_solver_class as g, solver_names as n
 print("not in the regression sweep (no Solver.regression_specs):", *[s for s in n() if not g(s).regression_specs] or ["none"])'
 # Tolerances are the solvers' own (Solver.regression_tolerance; see README.md here).
