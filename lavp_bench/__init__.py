@@ -17,6 +17,7 @@ Importing it registers the Gymnasium environment ``lavp/ValetParking-v0``.
 from __future__ import annotations
 
 from lavp_bench.harness import RunResult, SweepSummary, run_sweep, solve
+from lavp_bench.harness.record import RunRecord
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import (
     InstanceError,
@@ -45,7 +46,7 @@ from lavp_bench.reports.frame import read_runs
 from lavp_bench.sets.generate import generate_set
 
 __all__ = [
-    "Instance", "InstanceError", "LavpError", "ResultStore", "RouteCheck", "RunResult", "Solver", "SolverOutput",
+    "Instance", "InstanceError", "LavpError", "ResultStore", "RouteCheck", "RunRecord", "RunResult", "Solver", "SolverOutput",
     "SolverSpec", "SolverSpecError", "StoreError", "SweepSummary", "User", "build_reports", "check_route",
     "generate_set", "get_solver_class", "load_instance", "load_instances", "parse_instance", "parse_spec",
     "read_runs", "run_sweep", "solve", "solver_names",
