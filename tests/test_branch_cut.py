@@ -211,12 +211,58 @@ def test_separated_cuts_are_valid_for_every_order(seed: int) -> None:
     arc_id = np.arange(nv * nv).reshape(nv, nv)
     rows = sep.cut_rows(n, full_t, full_h, xf, T, H, kind, rhs)
     rows += sep.pair_cycle_rows(n, tail, head, x[tail, head], arc_id)
+    rows += sep.goc_rows(n, tail, head, x[tail, head], full_t, full_h)
     used = np.zeros((len(orders), nv * nv), bool)
     for k, seq in enumerate(orders):
         used[k, arc_id[seq[:-1], seq[1:]]] = True
     for arcs, lo, hi, k in rows:
         act = used[:, arcs].sum(axis=1)
         assert (lo is None or (act >= lo).all()) and (hi is None or (act <= hi).all()), sep.KIND_NAMES[k]
+
+
+def goc_point(n: int, rng: np.random.Generator) -> np.ndarray:
+    """A fractional point that violates generalised order constraints: an average of paths that
+    each serve some pair in the wrong order (so the LP may take precedence-infeasible blocks)."""
+    nv = 2 * n + 2
+    x = np.zeros((nv, nv))
+    for w in rng.dirichlet(np.ones(2)):
+        path = [0, *rng.permutation(np.arange(1, nv - 1)), nv - 1]
+        for a, b in zip(path[:-1], path[1:]):
+            x[a, b] += w
+    return x
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_goc_cuts_are_valid_for_every_order(seed: int) -> None:
+    """Every generalised order constraint separated from precedence-infeasible points holds on
+    every feasible path (n = 3, 4); over the seeds some cuts of both sizes (m = 2, 3) come out."""
+    n = 3 + seed % 2
+    nv = 2 * n + 2
+    rng = np.random.default_rng(seed)
+    x = goc_point(n, rng)
+    full_t, full_h = (a.ravel().astype(np.int64) for a in np.indices((nv, nv)))
+    lab, ms = sep.separate_goc(n, x, 100)
+    rows = sep.goc_rows(n, full_t, full_h, x[full_t, full_h], full_t, full_h)
+    assert len(rows) <= len(ms)
+    orders = np.array(list(all_orders(n)))
+    arc_id = np.arange(nv * nv).reshape(nv, nv)
+    used = np.zeros((len(orders), nv * nv), bool)
+    for k, seq in enumerate(orders):
+        used[k, arc_id[seq[:-1], seq[1:]]] = True
+    for arcs, _, hi, _ in rows:
+        assert (used[:, arcs].sum(axis=1) <= hi).all()
+        assert x.ravel()[arcs].sum() > hi  # separated as violated
+
+
+def test_goc_separation_finds_both_sizes() -> None:
+    """The seeds make cuts with two and three sets on some of these points (the test above
+    would pass vacuously otherwise)."""
+    found = set()
+    for seed in range(200):
+        n = 3 + seed % 3
+        _, ms = sep.separate_goc(n, goc_point(n, np.random.default_rng(seed)), 100)
+        found |= set(ms.tolist())
+    assert found == {2, 3}
 
 
 def test_euclidean_draw_is_deterministic_and_closed() -> None:

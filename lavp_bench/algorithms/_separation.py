@@ -24,8 +24,8 @@ VIOLATION_EPS = 1e-4
 
 #: Cut kinds (``kind`` column of the separation output), also the keys of the per-family counters.
 KIND_NAMES = ("subtour-pi", "subtour-sigma", "precedence", "pi", "sigma", "pair-path",
-              "int-subtour", "int-precedence", "pair-cycle")
-K_SUB_PI, K_SUB_SIGMA, K_PREC, K_PI, K_SIGMA, K_PAIR, K_INT_SUB, K_INT_PREC, K_PAIR_CYCLE = range(9)
+              "int-subtour", "int-precedence", "pair-cycle", "goc")
+K_SUB_PI, K_SUB_SIGMA, K_PREC, K_PI, K_SIGMA, K_PAIR, K_INT_SUB, K_INT_PREC, K_PAIR_CYCLE, K_GOC = range(10)
 #: Kinds whose left-hand side is the whole cut ``x(delta+(T))`` (``H`` the complement of ``T``):
 #: with the degree equations they have the sparser equivalent forms ``x(A(T)) <= |T| - rhs``
 #: and ``x(A(H)) <= |H| - rhs``.
@@ -415,3 +415,134 @@ def pair_cycle_rows(n_users: int, tail: np.ndarray, head: np.ndarray, x: np.ndar
         rows.append((lhs[a, b], ids[ids >= 0]))
     rows.sort(key=lambda row: -row[0])
     return [(ids, None, 1.0, K_PAIR_CYCLE) for _, ids in rows]
+
+
+# ----------------------------------------------------------- generalised order constraints (GOC)
+
+
+@njit(cache=True)
+def _grow_goc(W, lab, m, n, gain, size):
+    """Greedily adds to the sets ``lab == 1..m`` the free spot (neither end) that raises
+    ``sum_k x(A(S_k)) - sum_k |S_k|`` most, while that gain is positive. ``gain[k, v]`` is
+    ``x(v, S_k) + x(S_k, v)``; returns the final ``sum_k x(A(S_k))``."""
+    nv = 2 * n + 2
+    inside = 0.0
+    for u in range(nv):
+        if lab[u] > 0:
+            for v in range(nv):
+                if lab[v] == lab[u]:
+                    inside += W[u, v]
+    inside *= 0.5
+    while True:
+        best = 1.0 + VIOLATION_EPS
+        bv = -1
+        bk = -1
+        for v in range(1, nv - 1):
+            if lab[v] != 0:
+                continue
+            for k in range(m):
+                if gain[k, v] > best:
+                    best = gain[k, v]
+                    bv = v
+                    bk = k
+        if bv < 0:
+            return inside
+        lab[bv] = bk + 1
+        inside += best
+        size += 1
+        for w in range(nv):
+            gain[bk, w] += W[w, bv]
+
+
+@njit(cache=True)
+def separate_goc(n_users, X, max_cuts):
+    """Violated generalised order constraints (Ruland & Rodin) with ``m = 2`` and ``m = 3`` sets,
+    by greedy growth from every seed pattern of pairs.
+
+    For disjoint sets ``S_1..S_m`` of spots (neither end) where each ``S_k`` holds the drop-off of
+    a pair whose pick-up is in ``S_{k-1}`` (cyclically), the sets cannot each be traversed in one
+    piece (each would have to come after the previous one, around the cycle), so ``sum_k
+    x(A(S_k)) <= sum_k |S_k| - m - 1``. Seeds: ``S_1 = {P_a, D_b}``, ``S_2 = {P_b, D_a}`` for
+    ``m = 2``; ``S_1 = {P_a, D_c}``, ``S_2 = {P_b, D_a}``, ``S_3 = {P_c, D_b}`` for ``m = 3``
+    (both orientations); each grown by :func:`_grow_goc` on ``W = X + X^T``. Returns ``(lab, m)``:
+    row ``c`` of ``lab`` gives each spot's set (``1..m``, 0 outside), sorted by nothing (the
+    caller sorts rows by violation); at most ``max_cuts`` cuts."""
+    n = n_users
+    nv = 2 * n + 2
+    W = X + X.T
+    out = np.zeros((max_cuts, nv), np.int8)
+    ms = np.zeros(max_cuts, np.int64)
+    nc = 0
+    lab = np.zeros(nv, np.int8)
+    gain = np.zeros((3, nv))
+    for a in range(1, n + 1):
+        for b in range(a + 1, n + 1):
+            lab[:] = 0
+            lab[a] = 1
+            lab[n + b] = 1
+            lab[b] = 2
+            lab[n + a] = 2
+            for w in range(nv):
+                gain[0, w] = W[w, a] + W[w, n + b]
+                gain[1, w] = W[w, b] + W[w, n + a]
+            inside = _grow_goc(W, lab, 2, n, gain, 4)
+            size = 0
+            for w in range(nv):
+                if lab[w] > 0:
+                    size += 1
+            if inside > size - 3 + VIOLATION_EPS and nc < max_cuts:
+                out[nc] = lab
+                ms[nc] = 2
+                nc += 1
+    for a in range(1, n + 1):
+        for b in range(1, n + 1):
+            for c in range(1, n + 1):
+                if a == b or b == c or a == c or (a > b or a > c):
+                    continue  # a is the smallest: each cycle (a, b, c) once per orientation
+                seedv = W[a, n + c] + W[b, n + a] + W[c, n + b]
+                if seedv < 1.5:
+                    continue  # grows from a seed with little weight are rarely violated
+                lab[:] = 0
+                lab[a] = 1
+                lab[n + c] = 1
+                lab[b] = 2
+                lab[n + a] = 2
+                lab[c] = 3
+                lab[n + b] = 3
+                for w in range(nv):
+                    gain[0, w] = W[w, a] + W[w, n + c]
+                    gain[1, w] = W[w, b] + W[w, n + a]
+                    gain[2, w] = W[w, c] + W[w, n + b]
+                inside = _grow_goc(W, lab, 3, n, gain, 6)
+                size = 0
+                for w in range(nv):
+                    if lab[w] > 0:
+                        size += 1
+                if inside > size - 4 + VIOLATION_EPS and nc < max_cuts:
+                    out[nc] = lab
+                    ms[nc] = 3
+                    nc += 1
+    return out[:nc], ms[:nc]
+
+
+def goc_rows(n_users: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, all_tail: np.ndarray,
+             all_head: np.ndarray, max_cuts: int = 200) -> list[tuple[np.ndarray, float | None, float | None, int]]:
+    """Violated GOC rows (:func:`separate_goc`) over the model's arcs ``all_tail``/``all_head``
+    from the support ``tail``/``head``/``x``; rows as in :func:`cut_rows`, duplicates dropped."""
+    nv = 2 * n_users + 2
+    X = np.zeros((nv, nv))
+    X[tail, head] = x
+    lab, ms = separate_goc(n_users, X, max_cuts)
+    rows = []
+    seen: set[bytes] = set()
+    for c in range(len(ms)):
+        key = lab[c].tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        L = lab[c]
+        arcs = np.flatnonzero((L[all_tail] > 0) & (L[all_tail] == L[all_head]))
+        hi = float(np.count_nonzero(L) - ms[c] - 1)
+        rows.append((float(X[all_tail[arcs], all_head[arcs]].sum()) - hi, arcs, hi))
+    rows.sort(key=lambda r: -r[0])
+    return [(arcs, None, hi, K_GOC) for _, arcs, hi in rows]

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,11 +58,15 @@ from . import _separation as sep
 from .incumbent import improve, insertion_tour, iterated_local_search, lp_guided_tour, penalised
 from .sequencing import is_valid_sequence, sequence_cost
 
-__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "BOUND_TOL"]
+__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "BOUND_TOL", "FAMILIES"]
 
 #: Relative safety margin subtracted from SCIP's dual bound (see the module docstring).
 BOUND_TOL = 1e-6
 _NODE_HEUR_FREQ = 10  # the LP-guided rounding runs at every this many nodes after the root
+
+#: The separated cut families (``families=`` of :func:`solve_branch_and_cut`), in the order of the
+#: switch mask: the kernel families of :func:`._separation.separate`, then the row generators.
+FAMILIES = ("subtour", "precedence", "pi", "sigma", "pair-path", "pair-cycle", "goc")
 
 Progress = Callable[[float, "float | None", float], None]
 
@@ -146,6 +150,17 @@ def _certify(raw: float, integral: bool, slack: float = 0.0) -> float:
     return float(math.ceil(b)) if integral else b
 
 
+def _family_mask(families: Collection[str] | None) -> np.ndarray:
+    """The switch mask of the separation: kernel kinds 0..5 (subtour counts twice: pi and sigma
+    forms), then the row generators from index 6 on."""
+    names = set(FAMILIES if families is None else families)
+    unknown = names - set(FAMILIES)
+    if unknown:
+        raise ValueError(f"unknown cut families {sorted(unknown)}; known: {', '.join(FAMILIES)}")
+    on = [f in names for f in FAMILIES]
+    return np.array([on[0], *on], np.bool_)
+
+
 # --------------------------------------------------------------------------------- heuristics
 
 
@@ -207,8 +222,9 @@ class _BranchAndCut:
     """One solve: the SCIP model, the arc list and the bookkeeping of cuts, trace and stats."""
 
     def __init__(self, d: np.ndarray, n: int, *, cuts: bool, seed: int, t0: float,
-                 progress: Progress | None) -> None:
+                 progress: Progress | None, families: Collection[str] | None = None) -> None:
         self.d, self.n, self.cuts, self.t0, self.progress = d, n, cuts, t0, progress
+        self.fam = _family_mask(families)
         self.nv = 2 * n + 2
         usable = _usable_arcs(d, n)
         self.integral = _integral_costs(d, usable)
@@ -320,10 +336,12 @@ class _BranchAndCut:
     def separate(self, x: np.ndarray) -> bool:
         self.lp_rounds += 1
         on = x > sep.SUPPORT_EPS
-        fam = np.ones(6, np.bool_)
-        T, H, kind, rhs = sep.separate(self.n, self.tail[on], self.head[on], x[on], fam)
+        T, H, kind, rhs = sep.separate(self.n, self.tail[on], self.head[on], x[on], self.fam[:6])
         rows = sep.cut_rows(self.n, self.tail, self.head, x, T, H, kind, rhs)
-        rows += sep.pair_cycle_rows(self.n, self.tail[on], self.head[on], x[on], self.arc_id)
+        if self.fam[6]:
+            rows += sep.pair_cycle_rows(self.n, self.tail[on], self.head[on], x[on], self.arc_id)
+        if self.fam[7]:
+            rows += sep.goc_rows(self.n, self.tail[on], self.head[on], x[on], self.tail, self.head)
         return self._add_cuts(x, rows, force=False) > 0
 
     def lp_heuristic(self, x: np.ndarray) -> None:
@@ -436,7 +454,8 @@ class _BranchAndCut:
 def solve_branch_and_cut(dist: np.ndarray, n_users: int, *, time_limit: float | None = None,
                          warm_start: Sequence[int] | None = None, cuts: bool = True, seed: int = 0,
                          node_limit: int | None = None, heuristic_effort: float = 1.0,
-                         progress: Progress | None = None) -> SequencingResult:
+                         progress: Progress | None = None,
+                         families: Collection[str] | None = None) -> SequencingResult:
     """Optimal (or best found, with a certified bound) pick-up/drop-off order for ``dist``.
 
     ``dist`` is ``(2N+2, 2N+2)`` in the spot convention (asymmetric, zero and ``inf`` entries
@@ -445,14 +464,15 @@ def solve_branch_and_cut(dist: np.ndarray, n_users: int, *, time_limit: float | 
     the cuts needed for correctness (integral solutions), the "plain MIP"; ``node_limit=1``
     gives the root bound only; ``heuristic_effort`` scales the iterated local search run before
     the search (0: cheapest insertion only); ``progress(seconds, incumbent, bound)`` is called on
-    every trace point. Deterministic for a given seed up to the time limit. Raises ValueError on
+    every trace point; ``families`` the separated cut families (:data:`FAMILIES`, default all; the
+    ablation switch, ``cuts=False`` turns all of them off). Deterministic for a given seed up to the time limit. Raises ValueError on
     a malformed matrix or when no sequence has finite cost.
     """
     t0 = time.perf_counter()
     d, n = _check(dist, n_users)
     if n <= 1:
         return _trivial(d, n, t0)
-    solver = _BranchAndCut(d, n, cuts=cuts, seed=seed, t0=t0, progress=progress)
+    solver = _BranchAndCut(d, n, cuts=cuts, seed=seed, t0=t0, progress=progress, families=families)
     seq = _initial_tour(solver.dp, n, warm_start, seed, heuristic_effort)
     elapsed = time.perf_counter() - t0
     left = math.inf if time_limit is None else time_limit - elapsed

@@ -1,0 +1,114 @@
+"""Root gap of the TSPPD branch-and-cut per inequality family, on Dumitrescu et al.'s PDTSP set.
+
+For each instance (``../shared/data/pdtsp-literature/Dumitrescu/probNNx.txt``, best-known cost
+from the ``.sol`` beside it) and each family setting, the certified root bound of
+:func:`lavp_bench.algorithms.branch_cut.solve_branch_and_cut` with ``node_limit=1`` and its gap
+``100 (BKS - bound) / BKS``. Settings: no separated cuts (``cuts=False``: the assignment LP plus
+SCIP's generic cuts), each family alone, all families, and all but one (leave-one-out).
+
+    .venv/bin/python benchmarks/exact_root_ablation.py --users 15,20,25,35 --out results/exact/root_ablation.md
+
+:func:`load_dumitrescu` is a self-contained reader of the format (``../shared/data/README.md``);
+the suite's own reader for it lives in ``lavp_bench/sets/`` (switch to it when both are merged).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lavp_bench.algorithms.branch_cut import FAMILIES, solve_branch_and_cut
+
+DUMITRESCU = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pdtsp-literature" / "Dumitrescu"
+
+
+def load_dumitrescu(path: str | Path) -> tuple[np.ndarray, int, float | None]:
+    """``(dist, n, bks)`` of a Dumitrescu/RBO-style PDTSP file: ``dist`` is ``(2n+2, 2n+2)`` in the
+    spot convention (``0`` the depot as start, ``1..n`` the pick-ups in file order, ``n+i`` the
+    delivery of pick-up ``i``, ``2n+1`` the depot again as end; nint Euclidean ``int(d + 0.5)``;
+    classic semantics: the raw matrix), ``bks`` the ``.sol`` cost beside it (None without one).
+    Locations are indexed by their line's position (the index column is not reliable)."""
+    path = Path(path)
+    lines = [ln.split() for ln in path.read_text().splitlines() if ln.strip()]
+    count = int(lines[0][0])
+    rows = lines[1:1 + count]
+    if len(rows) != count or count % 2 != 1:
+        raise ValueError(f"{path}: expected an odd number of locations ({count}) and one line each")
+    xy = np.array([[float(r[1]), float(r[2])] for r in rows])
+    pick = [k for k, r in enumerate(rows) if k > 0 and int(r[3]) == 0]
+    n = len(pick)
+    if 2 * n + 1 != count:
+        raise ValueError(f"{path}: {n} pick-ups for {count} locations")
+    order = [0, *pick, *(int(rows[k][4]) - 1 for k in pick), 0]  # pair: 1-based position of the partner
+    if any(int(rows[k][3]) != 1 or int(rows[k][4]) - 1 != p for p, k in zip(pick, order[n + 1:-1])):
+        raise ValueError(f"{path}: a pick-up's pair is not a delivery pointing back to it")
+    pts = xy[order]
+    d = np.floor(np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)) + 0.5)
+    sol = path.with_suffix(".sol")
+    bks = float(json.loads(sol.read_text())["cost"]) if sol.exists() else None
+    return d, n, bks
+
+
+def settings() -> list[tuple[str, bool, tuple[str, ...] | None]]:
+    """(label, cuts, families): none, each alone, all, all but one."""
+    out: list[tuple[str, bool, tuple[str, ...] | None]] = [("none (cuts=False)", False, None)]
+    out += [(f"only {f}", True, (f,)) for f in FAMILIES]
+    out.append(("all", True, None))
+    out += [(f"all - {f}", True, tuple(g for g in FAMILIES if g != f)) for f in FAMILIES]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--users", default="15,20,25,35", help="request counts (comma-separated)")
+    ap.add_argument("--letters", default="a", help="instance letters per size (a-e)")
+    ap.add_argument("--time-limit", type=float, default=120.0, help="seconds per root solve")
+    ap.add_argument("--only", default=None, help="comma-separated setting labels to run (default all)")
+    ap.add_argument("--out", default=None, help="markdown file to write (default: print)")
+    a = ap.parse_args()
+    names = [f"prob{n}{c}" for n in map(int, a.users.split(",")) for c in a.letters]
+    sets = settings()
+    if a.only:
+        keep = set(a.only.split(","))
+        sets = [s for s in sets if s[0] in keep]
+    head = ["setting", *names]
+    table = []
+    raw = {}
+    for label, cuts, fam in sets:
+        row = [label]
+        for name in names:
+            d, n, bks = load_dumitrescu(DUMITRESCU / f"{name}.txt")
+            t = time.perf_counter()
+            r = solve_branch_and_cut(d, n, node_limit=1, cuts=cuts, families=fam, time_limit=a.time_limit,
+                                     heuristic_effort=0.0)
+            s = time.perf_counter() - t
+            b = r.stats.get("root_bound", r.bound)
+            gap = 100.0 * (bks - b) / bks if bks else math.nan
+            raw[f"{label}|{name}"] = {"bound": b, "bks": bks, "seconds": s, "cuts": r.stats.get("cuts")}
+            row.append(f"{gap:.2f} % ({s:.1f} s)")
+            print(label, name, f"bound {b:g} bks {bks:g} gap {gap:.2f} % {s:.1f} s", flush=True)
+        table.append(row)
+    commit = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True).stdout.strip()
+    md = ["# Root gap per cut family (Dumitrescu set)\n",
+          f"`{' '.join(['.venv/bin/python', 'benchmarks/exact_root_ablation.py', '--users', a.users, '--letters', a.letters])}`"
+          f" at commit `{commit}` on {platform.node()} ({platform.machine()}), a loaded shared 2-core VM.\n",
+          "Cell: `100 (BKS - root bound) / BKS` (certified root bound, `node_limit=1`) and the root's seconds; "
+          "BKS from the `.sol` files (proven optima for this set).\n",
+          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    md += ["| " + " | ".join(r) + " |" for r in table]
+    text = "\n".join(md) + "\n"
+    if a.out:
+        Path(a.out).write_text(text)
+        Path(a.out).with_suffix(".json").write_text(json.dumps(raw, indent=1) + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
