@@ -15,7 +15,11 @@ Sequencing methods (option ``method``):
   separated subtour and precedence cuts). Stops at the time limit with its best tour and a
   certified lower bound: status ``ok``, ``proven_optimal=False``, ``bound`` set.
 - ``auto`` (default): the DP up to ``dp_users`` users (where it is the faster of the two: N=11
-  DP 0.3 s vs 1.2 s, N=12 1.0 vs 1.4 s on the loaded 2-core box), branch-and-cut above.
+  DP 0.3 s vs 1.2 s, N=12 1.0 vs 1.4 s on the loaded 2-core box); above that and up to
+  ``race_users`` a race: branch-and-cut gets the DP's estimated time (:func:`dp_time_estimate`,
+  a DP on a 3-user-smaller sub-instance scaled up, ~4 % of the DP), and the DP runs only when it
+  has not proven by then, so no instance takes much over twice the DP (branch-and-cut has tails
+  on some grid instances); branch-and-cut alone beyond ``race_users``.
 
 ``max_users`` caps every method (above it the run is ``skipped``); left unset it is 15 for
 ``method=dp`` (the DP's memory: 3^16 states need ~3 GB) and unlimited otherwise. Every run's
@@ -55,7 +59,8 @@ from lavp_bench.model.instance import Instance, parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import Solver, SolverOutput, parse_spec
 
-__all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "routing_warm_start", "in_arc_bound", "AUTO_DP_USERS", "METHODS"]
+__all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "routing_warm_start", "in_arc_bound", "dp_time_estimate",
+           "AUTO_DP_USERS", "AUTO_RACE_USERS", "METHODS"]
 
 
 def walk_for_sequence(instance: Instance, layer: PathLayer, seq: list[int],
@@ -88,6 +93,8 @@ def _physical_memory() -> int | None:
 METHODS = ("auto", "dp", "branch-and-cut")
 #: ``method=auto`` runs the DP up to this N, branch-and-cut above (the rough crossover, module docstring).
 AUTO_DP_USERS = 12
+#: ``method=auto`` races branch-and-cut against the DP's estimated time up to this N (the DP's own range).
+AUTO_RACE_USERS = DEFAULT_MAX_USERS
 #: Share of the time limit kept back from branch-and-cut for the walk and the hand-over (at least 0.2 s).
 _RESERVE = 0.05
 
@@ -99,6 +106,9 @@ class ExactOptions:
                 "time limit) or auto (dp up to dp_users, branch-and-cut above)"})
     dp_users: int = field(default=AUTO_DP_USERS, metadata={
         "help": "method=auto: the DP up to this N, branch-and-cut above"})
+    race_users: int = field(default=AUTO_RACE_USERS, metadata={
+        "help": "method=auto: above dp_users and up to this N, branch-and-cut gets the DP's estimated "
+                "time, then the DP runs if it has not proven"})
     max_users: int | None = field(default=None, metadata={
         "help": "largest N exact runs on (above it the run is skipped); none: 15 for method=dp "
                 "(3^N states; N=15 ~30 s, ~1 GB), unlimited otherwise"})
@@ -118,7 +128,7 @@ class ExactOptions:
                 "(rounding may misorder near-ties; the bound then allows for it)"})
 
     def __post_init__(self) -> None:
-        for name in ("max_users", "dp_users"):
+        for name in ("max_users", "dp_users", "race_users"):
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
                 raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
@@ -134,10 +144,12 @@ class ExactOptions:
             raise ValueError(f"dtype must be auto, float64 or float32, got {self.dtype!r}")
 
     def method_for(self, n_users: int) -> str:
-        """The sequencing method for ``n_users`` users: ``dp`` or ``branch-and-cut``."""
+        """The sequencing method for ``n_users`` users: ``dp``, ``branch-and-cut`` or (auto) ``race``."""
         if self.method != "auto":
             return self.method
-        return "dp" if n_users <= self.dp_users else "branch-and-cut"
+        if n_users <= self.dp_users:
+            return "dp"
+        return "race" if n_users <= self.race_users else "branch-and-cut"
 
 
 def _size(nbytes: int) -> str:
@@ -181,9 +193,41 @@ class ExactSolver(Solver):
         t0 = time.perf_counter()
         layer = shortest_paths(instance, self.options.paths)
         t1 = time.perf_counter()
-        if self.options.method_for(instance.n_users) == "dp":
+        method = self.options.method_for(instance.n_users)
+        if method == "race":
+            ram = _physical_memory()
+            if ram is None or dp_memory_bytes(instance.n_users, self.options.dtype) <= 0.75 * ram:
+                return self._solve_race(instance, layer, t0, t1, seed, time_limit)
+            method = "branch-and-cut"  # the DP would not fit: no race
+        if method == "dp":
             return self._solve_dp(instance, layer, t0, t1)
         return self._solve_bc(instance, layer, t0, t1, seed, time_limit)
+
+    def _solve_race(self, instance: Instance, layer: PathLayer, t0: float, t1: float, seed: int,
+                    time_limit: float | None) -> SolverOutput:
+        """Branch-and-cut within the DP's estimated time, then the DP if that did not prove (and
+        the harness's limit leaves it the time)."""
+        n = instance.n_users
+        est = dp_time_estimate(layer.dist, n)
+        t_est = time.perf_counter()
+        budget = self._budget(time_limit, t_est - t0)
+        bc_limit = est if budget is None else min(est, budget)
+        bc = self._solve_bc(instance, layer, t0, t1, seed, time_limit, limit=bc_limit)
+        race = {"dp_estimate_s": est, "estimate_s": t_est - t1, "branch_and_cut_s": bc.solve_s}
+        if bc.proven_optimal or bc.status != "ok":  # proven, or no sequence of finite cost
+            bc.stats["race"] = dict(race, winner="branch-and-cut")
+            return bc
+        left = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        if left is not None and left < 1.5 * est:  # the DP cannot be stopped: keep the bound instead
+            bc.stats["race"] = dict(race, winner=None, note="no time left for the DP")
+            return bc
+        t2 = time.perf_counter()
+        out = self._solve_dp(instance, layer, t0, t2)
+        out.solve_s = time.perf_counter() - t1  # the race's whole sequencing time
+        out.stats["race"] = dict(race, winner="dp", dp_s=time.perf_counter() - t2)
+        off = t2 - t1
+        out.stats["trace"] = [*bc.stats.get("trace", []), *([off + t, c, b] for t, c, b in out.stats["trace"])]
+        return out
 
     def _solve_dp(self, instance: Instance, layer: PathLayer, t0: float, t1: float) -> SolverOutput:
         n = instance.n_users
@@ -226,9 +270,9 @@ class ExactSolver(Solver):
         return max(0.1, time_limit - used - max(0.2, _RESERVE * time_limit))
 
     def _solve_bc(self, instance: Instance, layer: PathLayer, t0: float, t1: float, seed: int,
-                  time_limit: float | None) -> SolverOutput:
+                  time_limit: float | None, limit: float | None = None) -> SolverOutput:
         n, o = instance.n_users, self.options
-        budget = self._budget(time_limit, t1 - t0)
+        budget = self._budget(time_limit, t1 - t0) if limit is None else limit
         stats: dict[str, Any] = {}
         warm = None
         if o.warm_start > 0 and n >= 2:
@@ -258,6 +302,20 @@ class ExactSolver(Solver):
             notes.append(f"walk ends the route early ({distance:.6f} < sequence cost {res.cost:.6f})")
         return SolverOutput(walk, message="; ".join(notes), prep_s=t1 - t0, solve_s=t2 - t1,
                             claimed_distance=distance, bound=bound, proven_optimal=proven, stats=stats)
+
+
+def dp_time_estimate(dist: np.ndarray, n: int, drop: int = 3) -> float:
+    """Seconds the DP would take on ``dist`` (``n`` users) on this machine now: the DP timed on the
+    sub-instance of the first ``n - drop`` users, scaled by its ``N^2 3^N`` work (at least 0.2 s).
+    The DP's work does not depend on the costs, only on N, so the sub-instance's time scales."""
+    k = max(1, n - drop)
+    idx = [0, *range(1, k + 1), *range(n + 1, n + k + 1), 2 * n + 1]
+    t = time.perf_counter()
+    try:
+        solve_sequence_dp(np.asarray(dist, dtype=np.float64)[np.ix_(idx, idx)], k, max(k, DEFAULT_MAX_USERS))
+    except ValueError:  # the sub-instance has no finite sequence: its time still measures the work
+        pass
+    return max(0.2, (time.perf_counter() - t) * 3.0 ** (n - k) * (n / k) ** 2)
 
 
 def _finite(v: float | None) -> float | None:

@@ -17,7 +17,7 @@ from lavp_bench.experiments.exact import EXACT_QUICK, euclidean_instance, own_ga
 from lavp_bench.model.instance import parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import parse_spec
-from solvers.exact import AUTO_DP_USERS, ExactSolver, in_arc_bound
+from solvers.exact import AUTO_DP_USERS, AUTO_RACE_USERS, ExactSolver, dp_time_estimate, in_arc_bound
 
 FMT = "lavp-instance/1"
 TOL = 1e-6
@@ -120,12 +120,43 @@ def test_harness_time_limit_leaves_a_reserve():
 def test_auto_picks_by_size():
     rng = np.random.default_rng(1)
     small, big = random_matrix(rng, 3), random_matrix(rng, 4)
-    auto = ExactSolver(dp_users=3)
+    auto = ExactSolver(dp_users=3, race_users=3)
     assert auto.solve(small, seed=0).stats["method"] == "dp"
     assert auto.solve(big, seed=0).stats["method"] == "branch-and-cut"
     assert ExactSolver().options.method_for(AUTO_DP_USERS) == "dp"
-    assert ExactSolver().options.method_for(AUTO_DP_USERS + 1) == "branch-and-cut"
+    assert ExactSolver().options.method_for(AUTO_DP_USERS + 1) == "race"
+    assert ExactSolver().options.method_for(AUTO_RACE_USERS + 1) == "branch-and-cut"
     assert ExactSolver(method="dp").options.method_for(40) == "dp"
+
+
+def test_auto_race_proves_either_way(monkeypatch):
+    """auto between dp_users and race_users: branch-and-cut within the DP's estimate, the DP after it
+    when that did not prove; both end at the DP's optimum with a proof and a trace."""
+    rng = np.random.default_rng(3)
+    inst = random_matrix(rng, 5)
+    opt = dp_optimum(inst)
+    monkeypatch.setattr("solvers.exact.dp_time_estimate", lambda dist, n: 60.0)  # JIT loads and a loaded box
+    out = ExactSolver(dp_users=3, race_users=6).solve(inst, seed=0)
+    assert out.stats["race"]["winner"] == "branch-and-cut" and out.stats["method"] == "branch-and-cut"
+    assert out.proven_optimal and abs(out.claimed_distance - opt) <= TOL
+    inst = euclidean_instance(11, 0)  # no proof in SCIP's 10 ms
+    monkeypatch.setattr("solvers.exact.dp_time_estimate", lambda dist, n: 0.0)
+    out = ExactSolver(dp_users=3).solve(inst, seed=0)
+    assert out.stats["race"]["winner"] == "dp" and out.stats["method"] == "dp"
+    assert out.proven_optimal and abs(out.claimed_distance - dp_optimum(inst)) <= TOL
+    assert out.stats["trace"][-1][1:] == [out.claimed_distance, out.claimed_distance]
+    assert check_route(inst, out.walk).valid
+    # the harness's limit leaves no time for the DP after a lost race: the bound is kept
+    monkeypatch.setattr("solvers.exact.dp_time_estimate", lambda dist, n: 5.0)
+    out = ExactSolver(dp_users=3).solve(inst, seed=0, time_limit=2.0)
+    assert out.stats["race"]["winner"] != "dp" and "dp_s" not in out.stats["race"] and out.status == "ok"
+    assert out.proven_optimal == (out.stats["race"]["winner"] == "branch-and-cut")
+
+
+def test_dp_time_estimate_scales_with_n():
+    d = np.random.default_rng(0).random((24, 24))
+    assert dp_time_estimate(d, 11) >= 0.2 and dp_time_estimate(d, 11) == pytest.approx(
+        dp_time_estimate(d, 11), rel=10)
 
 
 def test_max_users_defaults_per_method():

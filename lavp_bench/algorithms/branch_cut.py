@@ -58,7 +58,7 @@ from . import _separation as sep
 from .incumbent import improve, insertion_tour, iterated_local_search, lp_guided_tour, penalised
 from .sequencing import is_valid_sequence, sequence_cost
 
-__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "BOUND_TOL", "FAMILIES"]
+__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "heuristic_tour", "BOUND_TOL", "FAMILIES"]
 
 #: Relative safety margin subtracted from SCIP's dual bound (see the module docstring).
 BOUND_TOL = 1e-6
@@ -169,11 +169,20 @@ def _ils_iterations(n: int, effort: float) -> int:
     return max(0, int(effort * min(2000.0, 60000 / max(n, 1) ** 1.5)))
 
 
-def _initial_tour(dp: np.ndarray, n: int, warm_start: Sequence[int] | None, seed: int,
-                  effort: float) -> np.ndarray:
+def heuristic_tour(dp: np.ndarray, n: int, *, seed: int, effort: float) -> np.ndarray:
+    """The tour branch-and-cut starts from: cheapest insertion in a seeded random order, then
+    iterated local search (~1-3 s at ``effort=1``). ``dp`` has no ``inf`` (:func:`penalised`).
+
+    The one place the initial incumbent comes from: point it at a stronger PDTSP heuristic
+    (``search(dp, n, time_limit=..., seed=seed).seq``) when one is available."""
     rng = np.random.default_rng(seed)
     seq = insertion_tour(dp, n, (rng.permutation(n) + 1).astype(np.int64))
-    seq = iterated_local_search(dp, n, seq, _ils_iterations(n, effort), seed)
+    return iterated_local_search(dp, n, seq, _ils_iterations(n, effort), seed)
+
+
+def _initial_tour(dp: np.ndarray, n: int, warm_start: Sequence[int] | None, seed: int,
+                  effort: float) -> np.ndarray:
+    seq = heuristic_tour(dp, n, seed=seed, effort=effort)
     if warm_start is not None:
         if not is_valid_sequence(warm_start, n):
             raise ValueError(f"warm_start is not a valid sequence for {n} users")
