@@ -22,6 +22,9 @@ SUPPORT_EPS = 1e-6
 #: A fractional cut is reported only when the flow falls short of its right-hand side by more.
 VIOLATION_EPS = 1e-4
 
+#: GOC growth (:func:`_grow_goc`) goes on while a spot adds more than this to its set's inside weight.
+GOC_GROW_MIN = 0.25
+
 #: Cut kinds (``kind`` column of the separation output), also the keys of the per-family counters.
 KIND_NAMES = ("subtour-pi", "subtour-sigma", "precedence", "pi", "sigma", "pair-path",
               "int-subtour", "int-precedence", "pair-cycle", "goc")
@@ -422,9 +425,10 @@ def pair_cycle_rows(n_users: int, tail: np.ndarray, head: np.ndarray, x: np.ndar
 
 @njit(cache=True)
 def _grow_goc(W, lab, m, n, gain, size):
-    """Greedily adds to the sets ``lab == 1..m`` the free spot (neither end) that raises
-    ``sum_k x(A(S_k)) - sum_k |S_k|`` most, while that gain is positive. ``gain[k, v]`` is
-    ``x(v, S_k) + x(S_k, v)``; returns the final ``sum_k x(A(S_k))``."""
+    """Greedily adds to the sets ``lab == 1..m`` the free spot (neither end) with the largest
+    ``gain[k, v] = x(v, S_k) + x(S_k, v)`` while that is above :data:`GOC_GROW_MIN`, then keeps the
+    prefix of the additions where ``sum_k x(A(S_k)) - sum_k |S_k|`` peaked (a step of gain below 1
+    can open the way to larger ones). Returns the final ``sum_k x(A(S_k))``."""
     nv = 2 * n + 2
     inside = 0.0
     for u in range(nv):
@@ -433,8 +437,13 @@ def _grow_goc(W, lab, m, n, gain, size):
                 if lab[v] == lab[u]:
                     inside += W[u, v]
     inside *= 0.5
+    added = np.empty(nv, np.int64)
+    na = 0
+    best_slack = inside - size
+    best_inside = inside
+    best_na = 0
     while True:
-        best = 1.0 + VIOLATION_EPS
+        best = GOC_GROW_MIN
         bv = -1
         bk = -1
         for v in range(1, nv - 1):
@@ -446,12 +455,21 @@ def _grow_goc(W, lab, m, n, gain, size):
                     bv = v
                     bk = k
         if bv < 0:
-            return inside
+            break
         lab[bv] = bk + 1
+        added[na] = bv
+        na += 1
         inside += best
         size += 1
         for w in range(nv):
             gain[bk, w] += W[w, bv]
+        if inside - size > best_slack + 1e-12:
+            best_slack = inside - size
+            best_inside = inside
+            best_na = na
+    for t in range(best_na, na):
+        lab[added[t]] = 0
+    return best_inside
 
 
 @njit(cache=True)
@@ -500,7 +518,7 @@ def separate_goc(n_users, X, max_cuts):
                 if a == b or b == c or a == c or (a > b or a > c):
                     continue  # a is the smallest: each cycle (a, b, c) once per orientation
                 seedv = W[a, n + c] + W[b, n + a] + W[c, n + b]
-                if seedv < 1.5:
+                if seedv < 1.0:
                     continue  # grows from a seed with little weight are rarely violated
                 lab[:] = 0
                 lab[a] = 1
