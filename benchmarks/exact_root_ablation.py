@@ -73,6 +73,7 @@ def main() -> None:
     ap.add_argument("--only", default=None, help="comma-separated setting labels to run (default all)")
     ap.add_argument("--out", default=None, help="markdown file to write (default: print)")
     a = ap.parse_args()
+    commit = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True).stdout.strip()
     names = [f"prob{n}{c}" for n in map(int, a.users.split(",")) for c in a.letters]
     sets = settings()
     if a.only:
@@ -95,7 +96,6 @@ def main() -> None:
             row.append(f"{gap:.2f} % ({s:.1f} s)")
             print(label, name, f"bound {b:g} bks {bks:g} gap {gap:.2f} % {s:.1f} s", flush=True)
         table.append(row)
-    commit = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True).stdout.strip()
     md = ["# Root gap per cut family (Dumitrescu set)\n",
           f"`{' '.join(['.venv/bin/python', 'benchmarks/exact_root_ablation.py', '--users', a.users, '--letters', a.letters])}`"
           f" at commit `{commit}` on {platform.node()} ({platform.machine()}), a loaded shared 2-core VM.\n",
