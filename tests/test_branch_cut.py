@@ -271,3 +271,14 @@ def test_euclidean_draw_is_deterministic_and_closed() -> None:
     assert np.array_equal(d, d.T) and np.all(d == np.round(d))
     assert np.array_equal(d[:, -1], d[:, 0])  # the end is the depot
     assert not np.array_equal(d, draw_euclidean(5, 12))
+
+
+@pytest.mark.parametrize("families", [(), ("subtour",), ("goc",), ("precedence", "pair-cycle")])
+def test_any_family_subset_still_proves_the_dp_optimum(families) -> None:
+    """The ablation switch: every subset of the separated families keeps the model exact."""
+    for seed in range(3):
+        d = make_matrix("euclid", 6, seed)
+        res = solve_branch_and_cut(d, 6, families=families, seed=seed)
+        check_against(res, d, 6, dp_optimum(d))
+    with pytest.raises(ValueError, match="unknown cut families"):
+        solve_branch_and_cut(make_matrix("euclid", 3, 0), 3, families=("combs",))

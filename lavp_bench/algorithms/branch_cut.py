@@ -28,7 +28,9 @@ numba kernels):
 SCIP runs single-threaded, quiet, without presolve, restarts or symmetry handling (it cannot see
 the precedences, so its symmetries are not the problem's), with its own primal heuristics off
 (their tours nearly always fail the precedence check) and its generic separators at their fast
-setting (both measured faster on Euclidean N=15-20).
+setting (both measured faster on Euclidean N=15-20), less Gomory cuts and rapid learning (2/3 of
+the time on Dumitrescu N=15 for a handful of applied cuts). Each round adds at most ``4N+20`` of
+its violated rows, the most violated first.
 
 Incumbents: a cheapest-insertion tour improved by iterated local search (:mod:`.incumbent`),
 the caller's warm start, and an LP-guided rounding run at the root and then every few nodes.
@@ -234,6 +236,7 @@ class _BranchAndCut:
                  progress: Progress | None, families: Collection[str] | None = None) -> None:
         self.d, self.n, self.cuts, self.t0, self.progress = d, n, cuts, t0, progress
         self.fam = _family_mask(families)
+        self.max_cuts = 4 * n + 20  # per separation round
         self.nv = 2 * n + 2
         usable = _usable_arcs(d, n)
         self.integral = _integral_costs(d, usable)
@@ -264,6 +267,13 @@ class _BranchAndCut:
         m.setParam("parallel/maxnthreads", 1)
         m.setHeuristics(SCIP_PARAMSETTING.OFF)
         m.setSeparating(SCIP_PARAMSETTING.FAST)
+        # Gomory cuts took 2/3 of the time at N=15 for 13 applied cuts; rapid learning runs a sub-MIP
+        m.setParam("separating/gomory/freq", -1)
+        m.setParam("separating/rapidlearning/freq", -1)
+        # strong branching on fewer candidates: at the defaults it took half the time of N=15 trees
+        # of a few nodes; without it (pseudo-costs only) the bound moved less per second
+        m.setParam("branching/relpscost/initcand", 8)
+        m.setParam("branching/relpscost/maxlookahead", 3)
         self.model = m
         self.x = [m.addVar(vtype="B", obj=float(c), name=f"x{a}") for a, c in enumerate(self.cost)]
         for u in range(self.nv - 1):
@@ -310,13 +320,20 @@ class _BranchAndCut:
         m.releaseRow(row)
 
     def _add_cuts(self, x: np.ndarray, rows: list, force: bool) -> int:
-        """Adds the rows violated by ``x`` (every row when ``force``); returns how many."""
+        """Adds the rows violated by ``x`` (every row when ``force``, else the :attr:`max_cuts` most
+        violated: row building in Python and LP size, not separation, dominate a round); returns
+        how many."""
         added = 0
+        scored = []
         for arcs, lo, hi, kind in rows:
             act = float(x[arcs].sum())
             viol = (lo - act) if lo is not None else (act - hi)
-            if viol <= sep.VIOLATION_EPS and not force:
-                continue
+            if viol > sep.VIOLATION_EPS or force:
+                scored.append((viol, arcs, lo, hi, kind))
+        if not force:
+            scored.sort(key=lambda r: -r[0])
+            del scored[self.max_cuts:]
+        for _, arcs, lo, hi, kind in scored:
             self._add_row(arcs, lo, hi, force)
             self.counts[sep.KIND_NAMES[kind]] += 1
             added += 1
