@@ -279,6 +279,6 @@ def test_any_family_subset_still_proves_the_dp_optimum(families) -> None:
     for seed in range(3):
         d = make_matrix("euclid", 6, seed)
         res = solve_branch_and_cut(d, 6, families=families, seed=seed)
-        check_against(res, d, 6, dp_optimum(d))
+        check_against(res, d, 6, dp_optimum(d, 6))
     with pytest.raises(ValueError, match="unknown cut families"):
         solve_branch_and_cut(make_matrix("euclid", 3, 0), 3, families=("combs",))
