@@ -103,7 +103,8 @@ _RESERVE = 0.05
 class ExactOptions:
     method: Literal["auto", "dp", "branch-and-cut"] = field(default="auto", metadata={
         "help": "sequencing: dp (3^N states), branch-and-cut (SCIP; best tour + certified bound at the "
-                "time limit) or auto (dp up to dp_users, branch-and-cut above)"})
+                "time limit) or auto (dp up to dp_users; up to race_users branch-and-cut within the DP's "
+                "estimated time, then the DP; branch-and-cut above)"})
     dp_users: int = field(default=AUTO_DP_USERS, metadata={
         "help": "method=auto: the DP up to this N, branch-and-cut above"})
     race_users: int = field(default=AUTO_RACE_USERS, metadata={

@@ -172,6 +172,15 @@ def own_gap_pct(r: dict[str, Any]) -> float | None:
     return None if b is None or b <= 0 else 100.0 * (r["distance"] - b) / b
 
 
+def root_gap_pct(r: dict[str, Any]) -> float | None:
+    """A branch-and-cut run's root gap at most, ``100 (distance - root bound) / distance`` (the root
+    LP with every separated family, against the run's own tour; None without a root bound)."""
+    if r["status"] != "ok" or not r.get("distance") or not r.get("stats"):
+        return None
+    root = json.loads(r["stats"]).get("root_bound")
+    return None if root is None else max(0.0, 100.0 * (r["distance"] - root) / r["distance"])
+
+
 def _summary(pt: list[list[Any]], series: dict[str, dict[str, dict[float, float]]], label_of: dict[str, str],
              order: dict[str, int]) -> list[str]:
     """Proofs per method and set, and branch-and-cut's speed-up over the others where both proved."""
@@ -203,7 +212,8 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
         by[(set_of.get(r["instance_hash"], "?"), row_label(r), r["n_users"])].append(r)
     host = meta["end"]["host"]
     # time to proof and certified gaps of the provers
-    ph = ["set", "N", "method", "runs", "proven", "median s to proof", "max s to proof", "unproven: mean / max gap at most %"]
+    ph = ["set", "N", "method", "runs", "proven", "median s to proof", "max s to proof", "unproven: mean / max gap at most %",
+          "root gap at most % (mean / max)"]
     pt: list[list[Any]] = []
     series: dict[str, dict[str, dict[float, float]]] = defaultdict(dict)
     gap_series: dict[str, dict[float, float]] = {}
@@ -219,8 +229,10 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
             gaps = [g for r in rs if (g := own_gap_pct(r)) is not None]
             if gaps and len(gaps) == len(rs):
                 gap_series.setdefault(label, {})[n] = statistics.fmean(gaps)
+        roots = [g for r in rs if (g := root_gap_pct(r)) is not None]
         pt.append([name, n, label, len(rs), len(proven), fmt_s(ttp), fmt_s(max(map(solver_time, proven)) if proven else None),
-                   f"{fmt(statistics.fmean(open_gaps), 2)} / {fmt(max(open_gaps), 2)}" if open_gaps else ""])
+                   f"{fmt(statistics.fmean(open_gaps), 2)} / {fmt(max(open_gaps), 2)}" if open_gaps else "",
+                   f"{fmt(statistics.fmean(roots), 2)} / {fmt(max(roots), 2)}" if roots else ""])
     # heuristics against the proof or the bound
     hh = ["set", "N", "solver", "runs", "ok", "mean s", "mean gap %", "gap vs", "mean / max gap at most %"]
     ht: list[list[Any]] = []
