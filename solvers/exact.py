@@ -14,12 +14,12 @@ Sequencing methods (option ``method``):
 - ``branch-and-cut``: :func:`lavp_bench.algorithms.branch_cut.solve_branch_and_cut` (SCIP with
   separated subtour and precedence cuts). Stops at the time limit with its best tour and a
   certified lower bound: status ``ok``, ``proven_optimal=False``, ``bound`` set.
-- ``auto`` (default): the DP up to ``dp_users`` users (where it is the faster of the two: N=11
-  DP 0.3 s vs 1.2 s, N=12 1.0 vs 1.4 s on the loaded 2-core box); above that and up to
-  ``race_users`` a race: branch-and-cut gets the DP's estimated time (:func:`dp_time_estimate`,
-  a DP on a 3-user-smaller sub-instance scaled up, ~4 % of the DP), and the DP runs only when it
-  has not proven by then, so no instance takes much over twice the DP (branch-and-cut has tails
-  on some grid instances); branch-and-cut alone beyond ``race_users``.
+- ``auto`` (default): the DP up to ``dp_users`` users (N=10: ~0.2 s); above that and up to
+  ``race_users`` a race: branch-and-cut gets :data:`RACE_SHARE` of the DP's estimated time
+  (:func:`dp_time_estimate`, a DP on a 3-user-smaller sub-instance scaled up, ~4 % of the DP),
+  and the DP runs only when it has not proven by then, so no instance takes over ~1.85x the DP
+  (branch-and-cut has tails on some grid instances and wins most Grubhub and Euclidean ones:
+  Grubhub N=13 0.5-1.9 s where the DP needs ~6 s); branch-and-cut alone beyond ``race_users``.
 
 ``max_users`` caps every method (above it the run is ``skipped``); left unset it is 15 for
 ``method=dp`` (the DP's memory: 3^16 states need ~3 GB) and unlimited otherwise. Every run's
@@ -60,7 +60,7 @@ from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import Solver, SolverOutput, parse_spec
 
 __all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "routing_warm_start", "in_arc_bound", "dp_time_estimate",
-           "AUTO_DP_USERS", "AUTO_RACE_USERS", "METHODS"]
+           "AUTO_DP_USERS", "AUTO_RACE_USERS", "RACE_SHARE", "METHODS"]
 
 
 def walk_for_sequence(instance: Instance, layer: PathLayer, seq: list[int],
@@ -92,7 +92,10 @@ def _physical_memory() -> int | None:
 
 METHODS = ("auto", "dp", "branch-and-cut")
 #: ``method=auto`` runs the DP up to this N, branch-and-cut above (the rough crossover, module docstring).
-AUTO_DP_USERS = 12
+AUTO_DP_USERS = 10
+#: Share of the DP's estimated time branch-and-cut gets in the race (a lost race costs at most
+#: ``1 + RACE_SHARE`` times the DP, plus the estimate's ~4 %).
+RACE_SHARE = 0.8
 #: ``method=auto`` races branch-and-cut against the DP's estimated time up to this N (the DP's own range).
 AUTO_RACE_USERS = DEFAULT_MAX_USERS
 #: Share of the time limit kept back from branch-and-cut for the walk and the hand-over (at least 0.2 s).
@@ -212,7 +215,7 @@ class ExactSolver(Solver):
         est = dp_time_estimate(layer.dist, n)
         t_est = time.perf_counter()
         budget = self._budget(time_limit, t_est - t0)
-        bc_limit = est if budget is None else min(est, budget)
+        bc_limit = RACE_SHARE * est if budget is None else min(RACE_SHARE * est, budget)
         bc = self._solve_bc(instance, layer, t0, t1, seed, time_limit, limit=bc_limit)
         race = {"dp_estimate_s": est, "estimate_s": t_est - t1, "branch_and_cut_s": bc.solve_s}
         if bc.proven_optimal or bc.status != "ok":  # proven, or no sequence of finite cost
