@@ -227,7 +227,7 @@ class ExactSolver(Solver):
             return bc
         t2 = time.perf_counter()
         out = self._solve_dp(instance, layer, t0, t2)
-        out.solve_s = time.perf_counter() - t1  # the race's whole sequencing time
+        out.prep_s, out.solve_s = t1 - t0, time.perf_counter() - t1  # solve: the race's whole sequencing time
         out.stats["race"] = dict(race, winner="dp", dp_s=time.perf_counter() - t2)
         off = t2 - t1
         out.stats["trace"] = [*bc.stats.get("trace", []), *([off + t, c, b] for t, c, b in out.stats["trace"])]

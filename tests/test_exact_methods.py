@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import time
 
 import numpy as np
 import pytest
@@ -141,7 +142,9 @@ def test_auto_race_proves_either_way(monkeypatch):
     assert out.proven_optimal and abs(out.claimed_distance - opt) <= TOL
     inst = euclidean_instance(11, 0)  # no proof in SCIP's 10 ms
     monkeypatch.setattr("solvers.exact.dp_time_estimate", lambda dist, n: 0.0)
+    t = time.perf_counter()
     out = ExactSolver(dp_users=3).solve(inst, seed=0)
+    assert out.prep_s + out.solve_s <= time.perf_counter() - t  # each second counted once
     assert out.stats["race"]["winner"] == "dp" and out.stats["method"] == "dp"
     assert out.proven_optimal and abs(out.claimed_distance - dp_optimum(inst)) <= TOL
     assert out.stats["trace"][-1][1:] == [out.claimed_distance, out.claimed_distance]
