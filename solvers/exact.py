@@ -14,12 +14,12 @@ Sequencing methods (option ``method``):
 - ``branch-and-cut``: :func:`lavp_bench.algorithms.branch_cut.solve_branch_and_cut` (SCIP with
   separated subtour and precedence cuts). Stops at the time limit with its best tour and a
   certified lower bound: status ``ok``, ``proven_optimal=False``, ``bound`` set.
-- ``auto`` (default): the DP up to ``dp_users`` users (N=10: ~0.2 s); above that and up to
+- ``auto`` (default): the DP up to ``dp_users`` users (N=11: ~0.5 s); above that and up to
   ``race_users`` a race: branch-and-cut gets :data:`RACE_SHARE` of the DP's estimated time
   (:func:`dp_time_estimate`, a DP on a 3-user-smaller sub-instance scaled up, ~4 % of the DP),
   and the DP runs only when it has not proven by then, so no instance takes over ~1.85x the DP
   (branch-and-cut has tails on some grid instances and wins most Grubhub and Euclidean ones:
-  Grubhub N=13 0.5-1.9 s where the DP needs ~6 s); branch-and-cut alone beyond ``race_users``.
+  Grubhub N=12 0.4-1.9 s where the DP needs ~2 s); branch-and-cut alone beyond ``race_users``.
 
 ``max_users`` caps every method (above it the run is ``skipped``); left unset it is 15 for
 ``method=dp`` (the DP's memory: 3^16 states need ~3 GB) and unlimited otherwise. Every run's
@@ -92,7 +92,7 @@ def _physical_memory() -> int | None:
 
 METHODS = ("auto", "dp", "branch-and-cut")
 #: ``method=auto`` runs the DP up to this N, branch-and-cut above (the rough crossover, module docstring).
-AUTO_DP_USERS = 10
+AUTO_DP_USERS = 11
 #: Share of the DP's estimated time branch-and-cut gets in the race (a lost race costs at most
 #: ``1 + RACE_SHARE`` times the DP, plus the estimate's ~4 %).
 RACE_SHARE = 0.8
@@ -275,6 +275,9 @@ class ExactSolver(Solver):
 
     def _solve_bc(self, instance: Instance, layer: PathLayer, t0: float, t1: float, seed: int,
                   time_limit: float | None, limit: float | None = None) -> SolverOutput:
+        """Branch-and-cut within the options' or harness's budget, or ``limit`` seconds (the race:
+        then its local search before the search scales down with ``limit``, as it is not
+        interrupted by the time limit)."""
         n, o = instance.n_users, self.options
         budget = self._budget(time_limit, t1 - t0) if limit is None else limit
         stats: dict[str, Any] = {}
@@ -284,7 +287,8 @@ class ExactSolver(Solver):
         t_bc = time.perf_counter()
         left = None if budget is None else max(0.1, budget - (t_bc - t1))
         try:
-            res = solve_branch_and_cut(layer.dist, n, time_limit=left, warm_start=warm, cuts=o.cuts, seed=seed)
+            res = solve_branch_and_cut(layer.dist, n, time_limit=left, warm_start=warm, cuts=o.cuts, seed=seed,
+                                       heuristic_effort=1.0 if limit is None else min(1.0, limit / 10.0))
         except ValueError as e:  # no sequence of finite cost
             return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1)
         t2 = time.perf_counter()
