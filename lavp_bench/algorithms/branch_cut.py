@@ -23,7 +23,11 @@ numba kernels):
   the first nor the last crossing when that makes them more violated, other plain cuts
   ``x(delta+(S)) >= r`` go in as whichever equivalent row (cut, ``x(A(S))`` or ``x(A(V-S))``
   bound) has fewest arcs (:func:`._separation.cut_rows`); 2-pair precedence-cycle cuts
-  ``x(A({P_a, D_b})) + x(A({P_b, D_a})) <= 1`` are enumerated.
+  ``x(A({P_a, D_b})) + x(A({P_b, D_a})) <= 1`` are enumerated;
+- generalised order constraints (Ruland & Rodin; Dumitrescu et al. 2010) with two and three sets,
+  grown greedily from every pair / triple seed (:func:`._separation.separate_goc`): the family
+  that closes most of the root gap (``benchmarks/exact_root_ablation.py``; ``families=`` switches
+  each family off for such ablations).
 
 SCIP runs single-threaded, quiet, without presolve, restarts or symmetry handling (it cannot see
 the precedences, so its symmetries are not the problem's), with its own primal heuristics off
