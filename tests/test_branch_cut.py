@@ -241,7 +241,7 @@ def test_goc_cuts_are_valid_for_every_order(seed: int) -> None:
     rng = np.random.default_rng(seed)
     x = goc_point(n, rng)
     full_t, full_h = (a.ravel().astype(np.int64) for a in np.indices((nv, nv)))
-    lab, ms = sep.separate_goc(n, x, 100)
+    lab, ms = sep.separate_goc(n, x, 100, nv)
     rows = sep.goc_rows(n, full_t, full_h, x[full_t, full_h], full_t, full_h)
     assert len(rows) <= len(ms)
     orders = np.array(list(all_orders(n)))
@@ -260,9 +260,18 @@ def test_goc_separation_finds_both_sizes() -> None:
     found = set()
     for seed in range(200):
         n = 3 + seed % 3
-        _, ms = sep.separate_goc(n, goc_point(n, np.random.default_rng(seed)), 100)
+        _, ms = sep.separate_goc(n, goc_point(n, np.random.default_rng(seed)), 100, 2 * n + 2)
         found |= set(ms.tolist())
     assert found == {2, 3}
+
+
+def test_goc_growth_cap() -> None:
+    """Capped growth (large N) keeps every set family within the cap, seeds aside."""
+    for seed in range(60):
+        n = 4 + seed % 2
+        x = goc_point(n, np.random.default_rng(seed))
+        lab, ms = sep.separate_goc(n, x, 100, 7)
+        assert all(np.count_nonzero(lab[c]) <= max(7, 2 * ms[c]) for c in range(len(ms)))
 
 
 def test_euclidean_draw_is_deterministic_and_closed() -> None:

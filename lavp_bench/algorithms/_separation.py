@@ -24,6 +24,11 @@ VIOLATION_EPS = 1e-4
 
 #: GOC growth (:func:`_grow_goc`) goes on while a spot adds more than this to its set's inside weight.
 GOC_GROW_MIN = 0.25
+#: Above this N the GOC sets stop growing at :data:`GOC_MAX_SPOTS` spots: big sets make dense rows
+#: and slow growth (N=100: 1.7 s per round and 7 ms per row added uncapped, 0.33 s capped); to
+#: N=35 uncapped growth gave the better root (prob35a 5.9 % against 6.6 % capped).
+GOC_CAP_USERS = 40
+GOC_MAX_SPOTS = 24
 
 #: Cut kinds (``kind`` column of the separation output), also the keys of the per-family counters.
 KIND_NAMES = ("subtour-pi", "subtour-sigma", "precedence", "pi", "sigma", "pair-path",
@@ -424,11 +429,12 @@ def pair_cycle_rows(n_users: int, tail: np.ndarray, head: np.ndarray, x: np.ndar
 
 
 @njit(cache=True)
-def _grow_goc(W, lab, m, n, gain, size):
+def _grow_goc(W, lab, m, n, gain, size, max_spots):
     """Greedily adds to the sets ``lab == 1..m`` the free spot (neither end) with the largest
     ``gain[k, v] = x(v, S_k) + x(S_k, v)`` while that is above :data:`GOC_GROW_MIN`, then keeps the
     prefix of the additions where ``sum_k x(A(S_k)) - sum_k |S_k|`` peaked (a step of gain below 1
-    can open the way to larger ones). Returns the final ``sum_k x(A(S_k))``."""
+    can open the way to larger ones), at most ``max_spots`` spots in all. Returns the final
+    ``sum_k x(A(S_k))``."""
     nv = 2 * n + 2
     inside = 0.0
     for u in range(nv):
@@ -442,7 +448,7 @@ def _grow_goc(W, lab, m, n, gain, size):
     best_slack = inside - size
     best_inside = inside
     best_na = 0
-    while True:
+    while size < max_spots:
         best = GOC_GROW_MIN
         bv = -1
         bk = -1
@@ -473,7 +479,7 @@ def _grow_goc(W, lab, m, n, gain, size):
 
 
 @njit(cache=True)
-def separate_goc(n_users, X, max_cuts):
+def separate_goc(n_users, X, max_cuts, max_spots):
     """Violated generalised order constraints (Ruland & Rodin) with ``m = 2`` and ``m = 3`` sets,
     by greedy growth from every seed pattern of pairs.
 
@@ -484,7 +490,7 @@ def separate_goc(n_users, X, max_cuts):
     ``m = 2``; ``S_1 = {P_a, D_c}``, ``S_2 = {P_b, D_a}``, ``S_3 = {P_c, D_b}`` for ``m = 3``
     (both orientations); each grown by :func:`_grow_goc` on ``W = X + X^T``. Returns ``(lab, m)``:
     row ``c`` of ``lab`` gives each spot's set (``1..m``, 0 outside), sorted by nothing (the
-    caller sorts rows by violation); at most ``max_cuts`` cuts."""
+    caller sorts rows by violation); at most ``max_cuts`` cuts, sets of at most ``max_spots`` spots."""
     n = n_users
     nv = 2 * n + 2
     W = X + X.T
@@ -503,7 +509,7 @@ def separate_goc(n_users, X, max_cuts):
             for w in range(nv):
                 gain[0, w] = W[w, a] + W[w, n + b]
                 gain[1, w] = W[w, b] + W[w, n + a]
-            inside = _grow_goc(W, lab, 2, n, gain, 4)
+            inside = _grow_goc(W, lab, 2, n, gain, 4, max_spots)
             size = 0
             for w in range(nv):
                 if lab[w] > 0:
@@ -531,7 +537,7 @@ def separate_goc(n_users, X, max_cuts):
                     gain[0, w] = W[w, a] + W[w, n + c]
                     gain[1, w] = W[w, b] + W[w, n + a]
                     gain[2, w] = W[w, c] + W[w, n + b]
-                inside = _grow_goc(W, lab, 3, n, gain, 6)
+                inside = _grow_goc(W, lab, 3, n, gain, 6, max_spots)
                 size = 0
                 for w in range(nv):
                     if lab[w] > 0:
@@ -550,7 +556,7 @@ def goc_rows(n_users: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, al
     nv = 2 * n_users + 2
     X = np.zeros((nv, nv))
     X[tail, head] = x
-    lab, ms = separate_goc(n_users, X, max_cuts)
+    lab, ms = separate_goc(n_users, X, max_cuts, nv if n_users <= GOC_CAP_USERS else GOC_MAX_SPOTS)
     rows = []
     seen: set[bytes] = set()
     for c in range(len(ms)):
