@@ -17,7 +17,8 @@ Sequencing methods (option ``method``):
 - ``auto`` (default): the DP up to ``dp_users`` users (N=11: ~0.5 s); above that and up to
   ``race_users`` a race: branch-and-cut gets :data:`RACE_SHARE` of the DP's estimated time
   (:func:`dp_time_estimate`, a DP on a 3-user-smaller sub-instance scaled up, ~4 % of the DP),
-  and the DP runs only when it has not proven by then, so no instance takes over ~1.85x the DP
+  and the DP runs only when it has not proven by then, so a lost race costs about 1.85x the DP
+  (1.6-2.1x measured on loaded 40x40 grids at N=13-14, the estimate drifting with the load)
   (branch-and-cut has tails on some grid instances and wins most Grubhub and Euclidean ones:
   Grubhub N=12 0.4-1.9 s where the DP needs ~2 s); branch-and-cut alone beyond ``race_users``.
 
@@ -93,8 +94,8 @@ def _physical_memory() -> int | None:
 METHODS = ("auto", "dp", "branch-and-cut")
 #: ``method=auto`` runs the DP up to this N, branch-and-cut above (the rough crossover, module docstring).
 AUTO_DP_USERS = 11
-#: Share of the DP's estimated time branch-and-cut gets in the race (a lost race costs at most
-#: ``1 + RACE_SHARE`` times the DP, plus the estimate's ~4 %).
+#: Share of the DP's estimated time branch-and-cut gets in the race (a lost race costs about
+#: ``1 + RACE_SHARE`` times the DP, plus the estimate's ~4 %, as far as the estimate holds).
 RACE_SHARE = 0.8
 #: ``method=auto`` races branch-and-cut against the DP's estimated time up to this N (the DP's own range).
 AUTO_RACE_USERS = DEFAULT_MAX_USERS
