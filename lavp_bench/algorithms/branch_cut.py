@@ -23,12 +23,18 @@ numba kernels):
   the first nor the last crossing when that makes them more violated, other plain cuts
   ``x(delta+(S)) >= r`` go in as whichever equivalent row (cut, ``x(A(S))`` or ``x(A(V-S))``
   bound) has fewest arcs (:func:`._separation.cut_rows`); 2-pair precedence-cycle cuts
-  ``x(A({P_a, D_b})) + x(A({P_b, D_a})) <= 1`` are enumerated.
+  ``x(A({P_a, D_b})) + x(A({P_b, D_a})) <= 1`` are enumerated;
+- generalised order constraints (Ruland & Rodin; Dumitrescu et al. 2010) with two and three sets,
+  grown greedily from every pair / triple seed (:func:`._separation.separate_goc`): the family
+  that closes most of the root gap (``benchmarks/exact_root_ablation.py``; ``families=`` switches
+  each family off for such ablations).
 
 SCIP runs single-threaded, quiet, without presolve, restarts or symmetry handling (it cannot see
 the precedences, so its symmetries are not the problem's), with its own primal heuristics off
 (their tours nearly always fail the precedence check) and its generic separators at their fast
-setting (both measured faster on Euclidean N=15-20).
+setting (both measured faster on Euclidean N=15-20), less Gomory cuts and rapid learning (2/3 of
+the time on Dumitrescu N=15 for a handful of applied cuts). Each round adds at most ``4N+20`` of
+its violated rows, the most violated first.
 
 Incumbents: a cheapest-insertion tour improved by iterated local search (:mod:`.incumbent`),
 the caller's warm start, and an LP-guided rounding run at the root and then every few nodes.
@@ -48,7 +54,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,11 +64,15 @@ from . import _separation as sep
 from .incumbent import improve, insertion_tour, iterated_local_search, lp_guided_tour, penalised
 from .sequencing import is_valid_sequence, sequence_cost
 
-__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "BOUND_TOL"]
+__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "heuristic_tour", "BOUND_TOL", "FAMILIES"]
 
 #: Relative safety margin subtracted from SCIP's dual bound (see the module docstring).
 BOUND_TOL = 1e-6
 _NODE_HEUR_FREQ = 10  # the LP-guided rounding runs at every this many nodes after the root
+
+#: The separated cut families (``families=`` of :func:`solve_branch_and_cut`), in the order of the
+#: switch mask: the kernel families of :func:`._separation.separate`, then the row generators.
+FAMILIES = ("subtour", "precedence", "pi", "sigma", "pair-path", "pair-cycle", "goc")
 
 Progress = Callable[[float, "float | None", float], None]
 
@@ -146,6 +156,17 @@ def _certify(raw: float, integral: bool, slack: float = 0.0) -> float:
     return float(math.ceil(b)) if integral else b
 
 
+def _family_mask(families: Collection[str] | None) -> np.ndarray:
+    """The switch mask of the separation: kernel kinds 0..5 (subtour counts twice: pi and sigma
+    forms), then the row generators from index 6 on."""
+    names = set(FAMILIES if families is None else families)
+    unknown = names - set(FAMILIES)
+    if unknown:
+        raise ValueError(f"unknown cut families {sorted(unknown)}; known: {', '.join(FAMILIES)}")
+    on = [f in names for f in FAMILIES]
+    return np.array([on[0], *on], np.bool_)
+
+
 # --------------------------------------------------------------------------------- heuristics
 
 
@@ -154,11 +175,20 @@ def _ils_iterations(n: int, effort: float) -> int:
     return max(0, int(effort * min(2000.0, 60000 / max(n, 1) ** 1.5)))
 
 
-def _initial_tour(dp: np.ndarray, n: int, warm_start: Sequence[int] | None, seed: int,
-                  effort: float) -> np.ndarray:
+def heuristic_tour(dp: np.ndarray, n: int, *, seed: int, effort: float) -> np.ndarray:
+    """The tour branch-and-cut starts from: cheapest insertion in a seeded random order, then
+    iterated local search (~1-3 s at ``effort=1``). ``dp`` has no ``inf`` (:func:`penalised`).
+
+    The one place the initial incumbent comes from: point it at a stronger PDTSP heuristic
+    (``search(dp, n, time_limit=..., seed=seed).seq``) when one is available."""
     rng = np.random.default_rng(seed)
     seq = insertion_tour(dp, n, (rng.permutation(n) + 1).astype(np.int64))
-    seq = iterated_local_search(dp, n, seq, _ils_iterations(n, effort), seed)
+    return iterated_local_search(dp, n, seq, _ils_iterations(n, effort), seed)
+
+
+def _initial_tour(dp: np.ndarray, n: int, warm_start: Sequence[int] | None, seed: int,
+                  effort: float) -> np.ndarray:
+    seq = heuristic_tour(dp, n, seed=seed, effort=effort)
     if warm_start is not None:
         if not is_valid_sequence(warm_start, n):
             raise ValueError(f"warm_start is not a valid sequence for {n} users")
@@ -207,8 +237,10 @@ class _BranchAndCut:
     """One solve: the SCIP model, the arc list and the bookkeeping of cuts, trace and stats."""
 
     def __init__(self, d: np.ndarray, n: int, *, cuts: bool, seed: int, t0: float,
-                 progress: Progress | None) -> None:
+                 progress: Progress | None, families: Collection[str] | None = None) -> None:
         self.d, self.n, self.cuts, self.t0, self.progress = d, n, cuts, t0, progress
+        self.fam = _family_mask(families)
+        self.max_cuts = 4 * n + 20  # per separation round
         self.nv = 2 * n + 2
         usable = _usable_arcs(d, n)
         self.integral = _integral_costs(d, usable)
@@ -239,6 +271,13 @@ class _BranchAndCut:
         m.setParam("parallel/maxnthreads", 1)
         m.setHeuristics(SCIP_PARAMSETTING.OFF)
         m.setSeparating(SCIP_PARAMSETTING.FAST)
+        # Gomory cuts took 2/3 of the time at N=15 for 13 applied cuts; rapid learning runs a sub-MIP
+        m.setParam("separating/gomory/freq", -1)
+        m.setParam("separating/rapidlearning/freq", -1)
+        # strong branching on fewer candidates: at the defaults it took half the time of N=15 trees
+        # of a few nodes; without it (pseudo-costs only) the bound moved less per second
+        m.setParam("branching/relpscost/initcand", 8)
+        m.setParam("branching/relpscost/maxlookahead", 3)
         self.model = m
         self.x = [m.addVar(vtype="B", obj=float(c), name=f"x{a}") for a, c in enumerate(self.cost)]
         for u in range(self.nv - 1):
@@ -285,13 +324,20 @@ class _BranchAndCut:
         m.releaseRow(row)
 
     def _add_cuts(self, x: np.ndarray, rows: list, force: bool) -> int:
-        """Adds the rows violated by ``x`` (every row when ``force``); returns how many."""
+        """Adds the rows violated by ``x`` (every row when ``force``, else the :attr:`max_cuts` most
+        violated: row building in Python and LP size, not separation, dominate a round); returns
+        how many."""
         added = 0
+        scored = []
         for arcs, lo, hi, kind in rows:
             act = float(x[arcs].sum())
             viol = (lo - act) if lo is not None else (act - hi)
-            if viol <= sep.VIOLATION_EPS and not force:
-                continue
+            if viol > sep.VIOLATION_EPS or force:
+                scored.append((viol, arcs, lo, hi, kind))
+        if not force:
+            scored.sort(key=lambda r: -r[0])
+            del scored[self.max_cuts:]
+        for _, arcs, lo, hi, kind in scored:
             self._add_row(arcs, lo, hi, force)
             self.counts[sep.KIND_NAMES[kind]] += 1
             added += 1
@@ -320,10 +366,12 @@ class _BranchAndCut:
     def separate(self, x: np.ndarray) -> bool:
         self.lp_rounds += 1
         on = x > sep.SUPPORT_EPS
-        fam = np.ones(6, np.bool_)
-        T, H, kind, rhs = sep.separate(self.n, self.tail[on], self.head[on], x[on], fam)
+        T, H, kind, rhs = sep.separate(self.n, self.tail[on], self.head[on], x[on], self.fam[:6])
         rows = sep.cut_rows(self.n, self.tail, self.head, x, T, H, kind, rhs)
-        rows += sep.pair_cycle_rows(self.n, self.tail[on], self.head[on], x[on], self.arc_id)
+        if self.fam[6]:
+            rows += sep.pair_cycle_rows(self.n, self.tail[on], self.head[on], x[on], self.arc_id)
+        if self.fam[7]:
+            rows += sep.goc_rows(self.n, self.tail[on], self.head[on], x[on], self.tail, self.head)
         return self._add_cuts(x, rows, force=False) > 0
 
     def lp_heuristic(self, x: np.ndarray) -> None:
@@ -436,7 +484,8 @@ class _BranchAndCut:
 def solve_branch_and_cut(dist: np.ndarray, n_users: int, *, time_limit: float | None = None,
                          warm_start: Sequence[int] | None = None, cuts: bool = True, seed: int = 0,
                          node_limit: int | None = None, heuristic_effort: float = 1.0,
-                         progress: Progress | None = None) -> SequencingResult:
+                         progress: Progress | None = None,
+                         families: Collection[str] | None = None) -> SequencingResult:
     """Optimal (or best found, with a certified bound) pick-up/drop-off order for ``dist``.
 
     ``dist`` is ``(2N+2, 2N+2)`` in the spot convention (asymmetric, zero and ``inf`` entries
@@ -445,14 +494,15 @@ def solve_branch_and_cut(dist: np.ndarray, n_users: int, *, time_limit: float | 
     the cuts needed for correctness (integral solutions), the "plain MIP"; ``node_limit=1``
     gives the root bound only; ``heuristic_effort`` scales the iterated local search run before
     the search (0: cheapest insertion only); ``progress(seconds, incumbent, bound)`` is called on
-    every trace point. Deterministic for a given seed up to the time limit. Raises ValueError on
+    every trace point; ``families`` the separated cut families (:data:`FAMILIES`, default all; the
+    ablation switch, ``cuts=False`` turns all of them off). Deterministic for a given seed up to the time limit. Raises ValueError on
     a malformed matrix or when no sequence has finite cost.
     """
     t0 = time.perf_counter()
     d, n = _check(dist, n_users)
     if n <= 1:
         return _trivial(d, n, t0)
-    solver = _BranchAndCut(d, n, cuts=cuts, seed=seed, t0=t0, progress=progress)
+    solver = _BranchAndCut(d, n, cuts=cuts, seed=seed, t0=t0, progress=progress, families=families)
     seq = _initial_tour(solver.dp, n, warm_start, seed, heuristic_effort)
     elapsed = time.perf_counter() - t0
     left = math.inf if time_limit is None else time_limit - elapsed
