@@ -173,8 +173,9 @@ def _relocate_pairs(d, n, seq, pos, eps, state, buf, suf, arg):
 
 
 @njit(cache=True)
-def _or_opt(d, n, seq, pos, eps, buf):
-    """Or-opt pass: segments of 1-3 spots moved elsewhere, forward or reversed, first improvement."""
+def _or_opt(d, n, seq, pos, eps, buf, reach):
+    """Or-opt pass: segments of 1-3 spots moved at most ``reach`` positions, forward or reversed,
+    first improvement."""
     L = seq.shape[0]
     improved = False
     for k in range(1, 4):
@@ -204,7 +205,7 @@ def _or_opt(d, n, seq, pos, eps, buf):
             best = eps
             bt = -1
             brev = False
-            for t in range(lo, hi + 1):
+            for t in range(max(lo, i - 1 - reach), min(hi, j + reach) + 1):
                 if i - 1 <= t <= j:
                     continue
                 u, w = seq[t], seq[t + 1]
@@ -235,8 +236,8 @@ def _or_opt(d, n, seq, pos, eps, buf):
 
 
 @njit(cache=True)
-def _two_opt(d, n, seq, pos, eps, fwd, bwd):
-    """2-opt pass: reverse ``seq[i..j]`` when it holds no complete pair (precedence kept), priced in
+def _two_opt(d, n, seq, pos, eps, fwd, bwd, reach):
+    """2-opt pass: reverse ``seq[i..j]`` (at most ``reach`` + 1 spots) when it holds no complete pair (precedence kept), priced in
     ``O(1)`` from prefix sums of the forward and backward arc costs; first improvement."""
     L = seq.shape[0]
     improved = False
@@ -247,7 +248,7 @@ def _two_opt(d, n, seq, pos, eps, fwd, bwd):
         bwd[t + 1] = bwd[t] + d[seq[t + 1], seq[t]]
     for i in range(1, L - 2):
         j = i + 1
-        while j < L - 1:
+        while j < min(L - 1, i + reach + 1):
             s = seq[j]
             if s > n and pos[s - n] >= i:
                 break  # the pair (s - n, s) would lie inside, for every longer segment too
@@ -270,12 +271,13 @@ def _two_opt(d, n, seq, pos, eps, fwd, bwd):
 
 
 @njit(cache=True)
-def _local_search(d, n, seq, pos, eps, state, buf, suf, arg, fwd, bwd):
-    """Local optimum of ``seq`` (in place) under Relocate-Pair, Or-opt and 2-opt."""
+def _local_search(d, n, seq, pos, eps, state, buf, suf, arg, fwd, bwd, reach):
+    """Local optimum of ``seq`` (in place) under Relocate-Pair, Or-opt and 2-opt (the last two within
+    ``reach`` positions: in a good tour improving moves are local, and it makes a pass ``O(L reach)``)."""
     _positions(seq, pos)
     while True:
-        a = _two_opt(d, n, seq, pos, eps, fwd, bwd)
-        b = _or_opt(d, n, seq, pos, eps, buf)
+        a = _two_opt(d, n, seq, pos, eps, fwd, bwd, reach)
+        b = _or_opt(d, n, seq, pos, eps, buf, reach)
         c = _relocate_pairs(d, n, seq, pos, eps, state, buf, suf, arg)
         if not (a or b or c):
             return
@@ -362,7 +364,7 @@ def _ruin_recreate(d, n, nbr, cur, out, state, max_pairs, max_string, blink, pos
 
 
 @njit(cache=True)
-def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, max_string, blink, ls_margin):
+def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, max_string, blink, ls_margin, reach):
     """``iters`` ruin-and-recreate steps from ``cur`` (updated in place), the best tour in ``best``;
     the temperature falls geometrically from ``t_hi`` to ``t_lo`` as the budget fraction goes from 0
     to 1 (here from ``f0`` to ``f1``). Returns ``(current cost, best cost, improvements of best)``."""
@@ -386,7 +388,7 @@ def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, m
         _ruin_recreate(d, n, nbr, cur, cand, state, max_pairs, max_string, blink, pos, removed, pairs, buf, suf, arg)
         c = _tour_cost(d, cand)
         if c < cur_cost + ls_margin:  # polish only candidates with a chance of acceptance after it
-            _local_search(d, n, cand, pos, eps, state, buf, suf, arg, fwd, bwd)
+            _local_search(d, n, cand, pos, eps, state, buf, suf, arg, fwd, bwd, reach)
             c = _tour_cost(d, cand)
         if c < cur_cost - temp * math.log(1.0 - _random(state)):
             cur[:] = cand
@@ -399,7 +401,7 @@ def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, m
 
 
 @njit(cache=True)
-def _start_tour(d, n, state, eps):
+def _start_tour(d, n, state, eps, reach):
     """Cheapest insertion of the pairs in a random order, then local search."""
     L = 2 * n + 2
     order = np.arange(1, n + 1)
@@ -417,7 +419,7 @@ def _start_tour(d, n, state, eps):
         buf[:length] = seq[:length]
         length = _insert_at(buf, length, i, n + i, a, b, seq)
     pos = np.empty(L, np.int64)
-    _local_search(d, n, seq, pos, eps, state, buf, suf, arg, np.empty(L), np.empty(L))
+    _local_search(d, n, seq, pos, eps, state, buf, suf, arg, np.empty(L), np.empty(L), reach)
     return seq
 
 
@@ -434,7 +436,8 @@ def _neighbours(d: np.ndarray, n: int, k: int) -> np.ndarray:
 
 def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.ndarray | None = None,
            iterations: int | None = None, max_pairs: int = 0, max_string: int = 20, blink: float = 0.01,
-           t0: float = 1.0, t1: float = 0.01, ls_gap: float = 10.0, neighbours: int = 30) -> SearchResult:
+           t0: float = 1.0, t1: float = 0.01, ls_gap: float = 10.0, neighbours: int = 30,
+           reach: int = 60) -> SearchResult:
     """Best PDTSP order found on the ``(2n+2, 2n+2)`` matrix ``d`` within ``time_limit`` seconds.
 
     ``seed`` drives every random choice. ``iterations`` (ruin-and-recreate steps) makes the budget a
@@ -443,7 +446,8 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
     Tuning: ``max_pairs`` pairs removed at most per step (0: ``min(n, max(10, n // 4), 40)``),
     ``max_string`` longest removed string, ``blink`` skip probability of an insertion position,
     ``t0``/``t1`` start/end temperature as fractions of the start tour's mean arc cost, ``ls_gap``
-    (mean arc costs) how far above the current cost a candidate may be and still get local search.
+    (mean arc costs) how far above the current cost a candidate may be and still get local search,
+    ``reach`` the longest Or-opt shift and 2-opt reversal (positions).
     Raises ValueError for a matrix of the wrong shape, an ``initial`` that is not a feasible order,
     or a bad budget.
     """
@@ -465,7 +469,7 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
     eps = 1e-9 * max(1.0, float(np.abs(dp).max()))
     mixed = ((int(seed) * 0x9E3779B97F4A7C15) ^ 0xD1B54A32D192ED03) & 0xFFFFFFFFFFFFFFFF
     state = np.array([mixed or 88172645463325252], dtype=np.uint64)  # xorshift needs a non-zero state
-    cur = np.array(initial, dtype=np.int64) if initial is not None else _start_tour(dp, n, state, eps)
+    cur = np.array(initial, dtype=np.int64) if initial is not None else _start_tour(dp, n, state, eps, reach)
     best = cur.copy()
     best_cost = float(_tour_cost(dp, best))
     trace = [(time.perf_counter() - t_start, float(_tour_cost(d, best)))]
@@ -490,7 +494,7 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
         if iterations is None:
             rate = done / max(elapsed, 1e-9) if done else 0.0
             f1 = min(1.0, f0 + (k / rate / time_limit if rate > 0 else 0.0))
-        _, c, improved = _anneal(dp, n, nbr, cur, best, state, k, f0, f1, t_hi, t_lo, mp, ms, blink, ls_gap * mean_arc)
+        _, c, improved = _anneal(dp, n, nbr, cur, best, state, k, f0, f1, t_hi, t_lo, mp, ms, blink, ls_gap * mean_arc, reach)
         done += k
         if improved and c < best_cost:
             best_cost = c
