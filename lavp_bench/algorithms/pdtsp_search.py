@@ -144,143 +144,179 @@ def _insert_at(seq, length, p, q, a, b, out):
 
 
 @njit(cache=True)
-def _relocate_pairs(d, n, seq, pos, eps, state, buf, suf, arg):
-    """Relocate-Pair pass: each pair out and back at its best two positions if that is cheaper."""
-    L = seq.shape[0]
-    improved = False
-    for i in range(1, n + 1):
-        p, q = i, n + i
-        pp, pq = pos[p], pos[q]
-        if pq == pp + 1:
-            a, b = seq[pp - 1], seq[pq + 1]
-            gain = d[a, p] + d[p, q] + d[q, b] - d[a, b]
-        else:
-            a, b, x, y = seq[pp - 1], seq[pp + 1], seq[pq - 1], seq[pq + 1]
-            gain = d[a, p] + d[p, b] - d[a, b] + d[x, q] + d[q, y] - d[x, y]
-        if gain <= eps:
-            continue
-        k = 0
-        for t in range(L):
-            if t != pp and t != pq:
-                buf[k] = seq[t]
-                k += 1
-        delta, ia, ib = _best_insertion(d, buf, L - 2, p, q, 0.0, state, suf, arg)
-        if delta < gain - eps:
-            _insert_at(buf, L - 2, p, q, ia, ib, seq)
-            _positions(seq, pos)
-            improved = True
-    return improved
+def _prefix(d, seq, fwd, bwd, start):
+    """Prefix sums of the forward and backward arc costs of ``seq`` from position ``start`` on."""
+    if start == 0:
+        fwd[0] = 0.0
+        bwd[0] = 0.0
+    for t in range(start, seq.shape[0] - 1):
+        fwd[t + 1] = fwd[t] + d[seq[t], seq[t + 1]]
+        bwd[t + 1] = bwd[t] + d[seq[t + 1], seq[t]]
 
 
 @njit(cache=True)
-def _or_opt(d, n, seq, pos, eps, buf, reach):
-    """Or-opt pass: segments of 1-3 spots moved at most ``reach`` positions, forward or reversed,
-    first improvement."""
+def _two_opt_at(d, n, seq, pos, t, eps, fwd, bwd, reach, active):
+    """First improving 2-opt move that breaks an arc at ``seq[t]``: reverse ``seq[i..j]`` with ``i = t``
+    or ``j = t``, at most ``reach`` + 1 spots, holding no complete pair (so precedence holds), priced
+    in ``O(1)`` from the prefix sums (exact for asymmetric costs). Applies it; True if one was found."""
     L = seq.shape[0]
-    improved = False
+    bi = -1
+    bj = -1
+    i = t
+    for j in range(i + 1, min(L - 2, i + reach) + 1):
+        s = seq[j]
+        if s > n and pos[s - n] >= i:
+            break  # the pair (s - n, s) would lie inside, for every longer segment too
+        a, b = seq[i - 1], seq[j + 1]
+        if (d[a, s] + d[seq[i], b] - d[a, seq[i]] - d[s, b] + (bwd[j] - bwd[i]) - (fwd[j] - fwd[i])) < -eps:
+            bi, bj = i, j
+            break
+    if bi < 0:
+        j = t
+        for i in range(j - 1, max(1, j - reach) - 1, -1):
+            s = seq[i]
+            if s <= n and pos[s + n] <= j:
+                break
+            a, b = seq[i - 1], seq[j + 1]
+            if (d[a, seq[j]] + d[s, b] - d[a, s] - d[seq[j], b] + (bwd[j] - bwd[i]) - (fwd[j] - fwd[i])) < -eps:
+                bi, bj = i, j
+                break
+    if bi < 0:
+        return False
+    active[seq[bi - 1]] = active[seq[bi]] = active[seq[bj]] = active[seq[bj + 1]] = True
+    lo, hi = bi, bj
+    while lo < hi:
+        seq[lo], seq[hi] = seq[hi], seq[lo]
+        lo += 1
+        hi -= 1
+    for r in range(bi, bj + 1):
+        pos[seq[r]] = r
+    _prefix(d, seq, fwd, bwd, bi - 1)
+    return True
+
+
+@njit(cache=True)
+def _or_opt_at(d, n, nbr, granular, seq, pos, t, eps, buf, fwd, bwd, active):
+    """Best Or-opt move of a segment of 1-3 spots that starts or ends at position ``t``, forward or
+    reversed (reversed only without a complete pair inside), within the window the precedences allow,
+    to positions where one of its new arcs joins a segment end to one of its ``granular`` nearest
+    neighbours (``nbr``). Applies it; True if one improved."""
+    L = seq.shape[0]
     for k in range(1, 4):
-        i = 1
-        while i + k - 1 <= L - 2:
+        for side in range(2):
+            if k == 1 and side == 1:
+                continue
+            i = t if side == 0 else t - k + 1
             j = i + k - 1
-            lo, hi = 0, L - 2  # the segment may go after seq[t] for lo <= t <= hi
+            if i < 1 or j > L - 2:
+                continue
+            lo, hi = 0, L - 2  # the segment may go after seq[u] for lo <= u <= hi
             whole_pair = False
-            for t in range(i, j + 1):
-                s = seq[t]
+            for r in range(i, j + 1):
+                s = seq[r]
                 if s <= n:
                     if pos[s + n] > j:
                         hi = min(hi, pos[s + n] - 1)
                     else:
                         whole_pair = True
-                else:
-                    if pos[s - n] < i:
-                        lo = max(lo, pos[s - n])
+                elif pos[s - n] < i:
+                    lo = max(lo, pos[s - n])
             a, b = seq[i - 1], seq[j + 1]
             f, la = seq[i], seq[j]
-            fin = 0.0
-            bin_ = 0.0
-            for t in range(i, j):
-                fin += d[seq[t], seq[t + 1]]
-                bin_ += d[seq[t + 1], seq[t]]
+            fin = fwd[j] - fwd[i]
+            bin_ = bwd[j] - bwd[i]
             gain = d[a, f] + d[la, b] - d[a, b]
             best = eps
-            bt = -1
+            bu = -1
             brev = False
-            for t in range(max(lo, i - 1 - reach), min(hi, j + reach) + 1):
-                if i - 1 <= t <= j:
+            for r in range(4 * granular):  # granular: a new arc joins a segment end to one of its neighbours
+                kind = r // granular
+                nb = nbr[f if kind == 0 or kind == 3 else la, r % granular]
+                u = pos[nb] if kind == 0 or kind == 2 else pos[nb] - 1  # insert after seq[u]
+                rev = kind >= 2
+                if u < lo or u > hi or (i - 1 <= u <= j) or (rev and (k == 1 or whole_pair)):
                     continue
-                u, w = seq[t], seq[t + 1]
-                g = gain - (d[u, f] + d[la, w] - d[u, w])
+                x, w = seq[u], seq[u + 1]
+                if rev:
+                    g = gain - (d[x, la] + d[f, w] - d[x, w] + bin_ - fin)
+                else:
+                    g = gain - (d[x, f] + d[la, w] - d[x, w])
                 if g > best:
-                    best, bt, brev = g, t, False
-                if k > 1 and not whole_pair:
-                    g = gain - (d[u, la] + d[f, w] - d[u, w] + bin_ - fin)
-                    if g > best:
-                        best, bt, brev = g, t, True
-            if bt >= 0:
+                    best, bu, brev = g, u, rev
+            if bu >= 0:
+                active[a] = active[b] = active[f] = active[la] = active[seq[bu]] = active[seq[bu + 1]] = True
                 c = 0
-                for t in range(L):
-                    if i <= t <= j:
+                for r in range(L):
+                    if i <= r <= j:
                         continue
-                    buf[c] = seq[t]
+                    buf[c] = seq[r]
                     c += 1
-                    if t == bt:
-                        for r in range(k):
-                            buf[c] = seq[j - r] if brev else seq[i + r]
+                    if r == bu:
+                        for q in range(k):
+                            buf[c] = seq[j - q] if brev else seq[i + q]
                             c += 1
                 seq[:] = buf[:L]
                 _positions(seq, pos)
-                improved = True
-            else:
-                i += 1
-    return improved
+                _prefix(d, seq, fwd, bwd, 0)
+                return True
+    return False
 
 
 @njit(cache=True)
-def _two_opt(d, n, seq, pos, eps, fwd, bwd, reach):
-    """2-opt pass: reverse ``seq[i..j]`` (at most ``reach`` + 1 spots) when it holds no complete pair (precedence kept), priced in
-    ``O(1)`` from prefix sums of the forward and backward arc costs; first improvement."""
+def _relocate_at(d, n, seq, pos, v, eps, state, buf, suf, arg, fwd, bwd, active):
+    """Relocate-Pair for the pair of spot ``v``: out, and back at its best two positions (all
+    ``O(L^2)`` position pairs in ``O(L)``) if that is cheaper. True if it moved."""
     L = seq.shape[0]
-    improved = False
-    fwd[0] = 0.0
-    bwd[0] = 0.0
-    for t in range(L - 1):
-        fwd[t + 1] = fwd[t] + d[seq[t], seq[t + 1]]
-        bwd[t + 1] = bwd[t] + d[seq[t + 1], seq[t]]
-    for i in range(1, L - 2):
-        j = i + 1
-        while j < min(L - 1, i + reach + 1):
-            s = seq[j]
-            if s > n and pos[s - n] >= i:
-                break  # the pair (s - n, s) would lie inside, for every longer segment too
-            a, b = seq[i - 1], seq[j + 1]
-            delta = (d[a, s] + d[seq[i], b] - d[a, seq[i]] - d[s, b]
-                     + (bwd[j] - bwd[i]) - (fwd[j] - fwd[i]))
-            if delta < -eps:
-                lo, hi = i, j
-                while lo < hi:
-                    seq[lo], seq[hi] = seq[hi], seq[lo]
-                    lo += 1
-                    hi -= 1
-                _positions(seq, pos)
-                for t in range(i - 1, L - 1):
-                    fwd[t + 1] = fwd[t] + d[seq[t], seq[t + 1]]
-                    bwd[t + 1] = bwd[t] + d[seq[t + 1], seq[t]]
-                improved = True
-            j += 1
-    return improved
+    p = v if v <= n else v - n
+    q = p + n
+    pp, pq = pos[p], pos[q]
+    if pq == pp + 1:
+        a, b = seq[pp - 1], seq[pq + 1]
+        gain = d[a, p] + d[p, q] + d[q, b] - d[a, b]
+    else:
+        a, b, x, y = seq[pp - 1], seq[pp + 1], seq[pq - 1], seq[pq + 1]
+        gain = d[a, p] + d[p, b] - d[a, b] + d[x, q] + d[q, y] - d[x, y]
+    if gain <= eps:
+        return False
+    k = 0
+    for t in range(L):
+        if t != pp and t != pq:
+            buf[k] = seq[t]
+            k += 1
+    delta, ia, ib = _best_insertion(d, buf, L - 2, p, q, 0.0, state, suf, arg)
+    if delta >= gain - eps:
+        return False
+    active[seq[pp - 1]] = active[seq[pp + 1]] = active[seq[pq - 1]] = active[seq[pq + 1]] = True
+    _insert_at(buf, L - 2, p, q, ia, ib, seq)
+    _positions(seq, pos)
+    active[seq[pos[p] - 1]] = active[seq[pos[p] + 1]] = active[seq[pos[q] - 1]] = active[seq[pos[q] + 1]] = True
+    active[p] = active[q] = True
+    _prefix(d, seq, fwd, bwd, 0)
+    return True
 
 
 @njit(cache=True)
-def _local_search(d, n, seq, pos, eps, state, buf, suf, arg, fwd, bwd, reach):
-    """Local optimum of ``seq`` (in place) under Relocate-Pair, Or-opt and 2-opt (the last two within
-    ``reach`` positions: in a good tour improving moves are local, and it makes a pass ``O(L reach)``)."""
+def _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, fwd, bwd, reach, active):
+    """Local optimum of ``seq`` (in place) under 2-opt, Or-opt and Relocate-Pair, with don't-look
+    bits: only spots flagged in ``active`` are examined (moves that touch them), a spot with no
+    improving move is unflagged, a move flags the spots whose arcs it changed. 2-opt stays within
+    ``reach`` positions and Or-opt next to near neighbours: in a good tour improving moves are local."""
+    L = seq.shape[0]
     _positions(seq, pos)
-    while True:
-        a = _two_opt(d, n, seq, pos, eps, fwd, bwd, reach)
-        b = _or_opt(d, n, seq, pos, eps, buf, reach)
-        c = _relocate_pairs(d, n, seq, pos, eps, state, buf, suf, arg)
-        if not (a or b or c):
-            return
+    _prefix(d, seq, fwd, bwd, 0)
+    changed = True
+    while changed:
+        changed = False
+        for t in range(1, L - 1):
+            v = seq[t]
+            if not active[v]:
+                continue
+            if _two_opt_at(d, n, seq, pos, t, eps, fwd, bwd, reach, active) \
+                    or _or_opt_at(d, n, nbr, granular, seq, pos, t, eps, buf, fwd, bwd, active) \
+                    or _relocate_at(d, n, seq, pos, v, eps, state, buf, suf, arg, fwd, bwd, active):
+                changed = True
+            else:
+                active[v] = False
 
 
 # --- ruin and recreate ---------------------------------------------------------------------------
@@ -364,7 +400,8 @@ def _ruin_recreate(d, n, nbr, cur, out, state, max_pairs, max_string, blink, pos
 
 
 @njit(cache=True)
-def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, max_string, blink, ls_margin, reach):
+def _anneal(d, n, nbr, granular, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, max_string, blink, ls_margin,
+            reach):
     """``iters`` ruin-and-recreate steps from ``cur`` (updated in place), the best tour in ``best``;
     the temperature falls geometrically from ``t_hi`` to ``t_lo`` as the budget fraction goes from 0
     to 1 (here from ``f0`` to ``f1``). Returns ``(current cost, best cost, improvements of best)``."""
@@ -379,6 +416,8 @@ def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, m
     fwd = np.empty(L)
     bwd = np.empty(L)
     cand = np.empty(L, np.int64)
+    succ = np.empty(L, np.int64)
+    active = np.zeros(L, np.bool_)
     cur_cost = _tour_cost(d, cur)
     best_cost = _tour_cost(d, best)
     n_best = 0
@@ -388,7 +427,13 @@ def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, m
         _ruin_recreate(d, n, nbr, cur, cand, state, max_pairs, max_string, blink, pos, removed, pairs, buf, suf, arg)
         c = _tour_cost(d, cand)
         if c < cur_cost + ls_margin:  # polish only candidates with a chance of acceptance after it
-            _local_search(d, n, cand, pos, eps, state, buf, suf, arg, fwd, bwd, reach)
+            for t in range(L - 1):  # flag the ends of every arc the step created
+                succ[cur[t]] = cur[t + 1]
+            active[:] = False
+            for t in range(L - 1):
+                if succ[cand[t]] != cand[t + 1]:
+                    active[cand[t]] = active[cand[t + 1]] = True
+            _local_search(d, n, nbr, granular, cand, pos, eps, state, buf, suf, arg, fwd, bwd, reach, active)
             c = _tour_cost(d, cand)
         if c < cur_cost - temp * math.log(1.0 - _random(state)):
             cur[:] = cand
@@ -401,7 +446,7 @@ def _anneal(d, n, nbr, cur, best, state, iters, f0, f1, t_hi, t_lo, max_pairs, m
 
 
 @njit(cache=True)
-def _start_tour(d, n, state, eps, reach):
+def _start_tour(d, n, nbr, granular, state, eps, reach):
     """Cheapest insertion of the pairs in a random order, then local search."""
     L = 2 * n + 2
     order = np.arange(1, n + 1)
@@ -419,7 +464,8 @@ def _start_tour(d, n, state, eps, reach):
         buf[:length] = seq[:length]
         length = _insert_at(buf, length, i, n + i, a, b, seq)
     pos = np.empty(L, np.int64)
-    _local_search(d, n, seq, pos, eps, state, buf, suf, arg, np.empty(L), np.empty(L), reach)
+    _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, np.empty(L), np.empty(L), reach,
+                  np.ones(L, np.bool_))
     return seq
 
 
@@ -436,8 +482,8 @@ def _neighbours(d: np.ndarray, n: int, k: int) -> np.ndarray:
 
 def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.ndarray | None = None,
            iterations: int | None = None, max_pairs: int = 0, max_string: int = 20, blink: float = 0.01,
-           t0: float = 1.0, t1: float = 0.01, ls_gap: float = 10.0, neighbours: int = 30,
-           reach: int = 60) -> SearchResult:
+           t0: float = 3.0, t1: float = 0.03, ls_gap: float = 10.0, neighbours: int = 30,
+           reach: int = 60, granular: int = 10) -> SearchResult:
     """Best PDTSP order found on the ``(2n+2, 2n+2)`` matrix ``d`` within ``time_limit`` seconds.
 
     ``seed`` drives every random choice. ``iterations`` (ruin-and-recreate steps) makes the budget a
@@ -447,7 +493,8 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
     ``max_string`` longest removed string, ``blink`` skip probability of an insertion position,
     ``t0``/``t1`` start/end temperature as fractions of the start tour's mean arc cost, ``ls_gap``
     (mean arc costs) how far above the current cost a candidate may be and still get local search,
-    ``reach`` the longest Or-opt shift and 2-opt reversal (positions).
+    ``reach`` the longest 2-opt reversal (positions), ``granular`` how many nearest neighbours of a
+    segment's ends Or-opt tries next to. ``neighbours`` the length of the neighbour lists (string removal).
     Raises ValueError for a matrix of the wrong shape, an ``initial`` that is not a feasible order,
     or a bad budget.
     """
@@ -469,11 +516,13 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
     eps = 1e-9 * max(1.0, float(np.abs(dp).max()))
     mixed = ((int(seed) * 0x9E3779B97F4A7C15) ^ 0xD1B54A32D192ED03) & 0xFFFFFFFFFFFFFFFF
     state = np.array([mixed or 88172645463325252], dtype=np.uint64)  # xorshift needs a non-zero state
-    cur = np.array(initial, dtype=np.int64) if initial is not None else _start_tour(dp, n, state, eps, reach)
+    nbr = _neighbours(dp, n, max(neighbours, granular))
+    granular = max(1, min(granular, nbr.shape[1]))
+    cur = np.array(initial, dtype=np.int64) if initial is not None else _start_tour(dp, n, nbr, granular, state, eps,
+                                                                                     reach)
     best = cur.copy()
     best_cost = float(_tour_cost(dp, best))
     trace = [(time.perf_counter() - t_start, float(_tour_cost(d, best)))]
-    nbr = _neighbours(dp, n, neighbours)
     mean_arc = max(best_cost / (2 * n + 1), 1e-12)
     t_hi, t_lo = t0 * mean_arc, t1 * mean_arc
     mp = max_pairs if max_pairs > 0 else min(n, max(10, n // 4), 40)
@@ -494,7 +543,7 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
         if iterations is None:
             rate = done / max(elapsed, 1e-9) if done else 0.0
             f1 = min(1.0, f0 + (k / rate / time_limit if rate > 0 else 0.0))
-        _, c, improved = _anneal(dp, n, nbr, cur, best, state, k, f0, f1, t_hi, t_lo, mp, ms, blink, ls_gap * mean_arc, reach)
+        _, c, improved = _anneal(dp, n, nbr, granular, cur, best, state, k, f0, f1, t_hi, t_lo, mp, ms, blink, ls_gap * mean_arc, reach)
         done += k
         if improved and c < best_cost:
             best_cost = c
