@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import platform
 import subprocess
 import sys
@@ -88,7 +89,7 @@ def main() -> int:
     ap.add_argument("--no-pyvrp", action="store_true")
     a = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    search(np.zeros((6, 6)), 2, time_limit=1.0, seed=0, iterations=2)  # compile once, outside the clock
+    search(np.zeros((6, 6)), 2, time_limit=math.inf, seed=0, iterations=2)  # compile once, outside the clock
     a.out.parent.mkdir(parents=True, exist_ok=True)
     new = not a.out.exists()
     with a.out.open("a", newline="") as fh:

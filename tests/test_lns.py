@@ -102,8 +102,10 @@ def test_bad_input():
 @pytest.mark.parametrize("n", [0, 1])
 def test_trivial_sizes(n):
     d = random_matrix(0, n)
-    r = search(d, n, time_limit=1, seed=0)
-    assert r.seq.tolist() == list(range(2 * n + 2))
+    for iterations in (None, 50):  # one feasible order: no need to spend the time limit
+        r = search(d, n, time_limit=60, seed=0, iterations=iterations)
+        assert r.seq.tolist() == list(range(2 * n + 2)) and r.seconds < 30
+        assert r.cost == pytest.approx(sequence_cost(d, r.seq))
 
 
 @pytest.mark.parametrize("semantics", ["closure", "classic"])

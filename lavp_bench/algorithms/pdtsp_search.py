@@ -296,11 +296,12 @@ def _relocate_at(d, n, seq, pos, v, eps, state, buf, suf, arg, fwd, bwd, active)
 
 
 @njit(cache=True)
-def _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, fwd, bwd, reach, active):
+def _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, fwd, bwd, reach, active, relocate):
     """Local optimum of ``seq`` (in place) under 2-opt, Or-opt and Relocate-Pair, with don't-look
     bits: only spots flagged in ``active`` are examined (moves that touch them), a spot with no
     improving move is unflagged, a move flags the spots whose arcs it changed. 2-opt stays within
-    ``reach`` positions and Or-opt next to near neighbours: in a good tour improving moves are local."""
+    ``reach`` positions and Or-opt next to near neighbours: in a good tour improving moves are local.
+    Relocate-Pair (``O(L)`` per spot, the costliest) only if ``relocate``."""
     L = seq.shape[0]
     _positions(seq, pos)
     _prefix(d, seq, fwd, bwd, 0)
@@ -313,7 +314,7 @@ def _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, fwd,
                 continue
             if _two_opt_at(d, n, seq, pos, t, eps, fwd, bwd, reach, active) \
                     or _or_opt_at(d, n, nbr, granular, seq, pos, t, eps, buf, fwd, bwd, active) \
-                    or _relocate_at(d, n, seq, pos, v, eps, state, buf, suf, arg, fwd, bwd, active):
+                    or (relocate and _relocate_at(d, n, seq, pos, v, eps, state, buf, suf, arg, fwd, bwd, active)):
                 changed = True
             else:
                 active[v] = False
@@ -427,14 +428,18 @@ def _anneal(d, n, nbr, granular, cur, best, state, iters, f0, f1, t_hi, t_lo, ma
         _ruin_recreate(d, n, nbr, cur, cand, state, max_pairs, max_string, blink, pos, removed, pairs, buf, suf, arg)
         c = _tour_cost(d, cand)
         if c < cur_cost + ls_margin:  # polish only candidates with a chance of acceptance after it
-            for t in range(L - 1):  # flag the ends of every arc the step created
-                succ[cur[t]] = cur[t + 1]
-            active[:] = False
             for t in range(L - 1):
-                if succ[cand[t]] != cand[t + 1]:
-                    active[cand[t]] = active[cand[t + 1]] = True
-            _local_search(d, n, nbr, granular, cand, pos, eps, state, buf, suf, arg, fwd, bwd, reach, active)
-            c = _tour_cost(d, cand)
+                succ[cur[t]] = cur[t + 1]
+            for relocate in (False, True):  # the cheap moves first, Relocate-Pair on likely acceptance
+                if relocate and c > cur_cost + 3.0 * temp:
+                    break
+                active[:] = False
+                for t in range(L - 1):  # flag the ends of every arc that differs from the current tour
+                    if succ[cand[t]] != cand[t + 1]:
+                        active[cand[t]] = active[cand[t + 1]] = True
+                _local_search(d, n, nbr, granular, cand, pos, eps, state, buf, suf, arg, fwd, bwd, reach, active,
+                              relocate)
+                c = _tour_cost(d, cand)
         if c < cur_cost - temp * math.log(1.0 - _random(state)):
             cur[:] = cand
             cur_cost = c
@@ -465,7 +470,7 @@ def _start_tour(d, n, nbr, granular, state, eps, reach):
         length = _insert_at(buf, length, i, n + i, a, b, seq)
     pos = np.empty(L, np.int64)
     _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, np.empty(L), np.empty(L), reach,
-                  np.ones(L, np.bool_))
+                  np.ones(L, np.bool_), True)
     return seq
 
 
@@ -508,7 +513,9 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
         raise ValueError(f"iterations must be a non-negative integer, got {iterations!r}")
     if initial is not None and not is_valid_sequence(initial, n):
         raise ValueError("initial is not a feasible order (0 first, 2n+1 last, every spot once, pick-ups first)")
-    if n <= 1:
+    if n == 1:  # one feasible order: stop after the start tour (a given count still runs, so a warm-up compiles)
+        iterations = min(iterations or 0, 2)
+    if n == 0:
         seq = np.arange(2 * n + 2, dtype=np.int64)
         cost = float(_tour_cost(d, seq))
         return SearchResult(seq, cost, [(time.perf_counter() - t_start, cost)], 0, time.perf_counter() - t_start)

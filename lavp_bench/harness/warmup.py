@@ -18,6 +18,7 @@ WARMUP_SPECS = {
     "exact": "exact", "ortools": "ortools:time_limit=0.05", "visibility": "visibility", "ompl": "ompl:time=0.01",
     "dlaco": "dlaco:ants=2,iterations=1,sequence_ants=2,sequence_iterations=1", "random": "random:walks=2",
     "insertion": "insertion", "vroom": "vroom", "spotnet": "spotnet:augment=1,samples=0",
+    "lns": "lns:iterations=2",
 }
 
 _DONE: set[str] = set()
