@@ -80,14 +80,46 @@ def run_pyvrp(d: np.ndarray, n: int, seconds: float, seed: int) -> list[int]:
     return [0, *order, 2 * n + 1]
 
 
+def size_class(instance: str, nodes: int) -> str:
+    """The issue's size classes (nodes incl. the depot); Dumitrescu's set on its own row."""
+    if instance.startswith("prob"):
+        return "Dumitrescu 11-71"
+    return "RBO00 <=101" if nodes <= 101 else "RBO00 102-200" if nodes <= 200 else "RBO00 201-493"
+
+
+def summary(paths: list[Path]) -> str:
+    """Markdown: mean / max gap to BKS per size class and solver, and how often each solver won."""
+    import pandas as pd
+
+    df = pd.concat([pd.read_csv(p) for p in paths])
+    df["class"] = [size_class(i, n) for i, n in zip(df["instance"], df["nodes"])]
+    lines = ["| time limit | size class | instances | lns mean gap % | lns max gap % | pyvrp mean gap % | "
+             "pyvrp max gap % | lns better / equal / worse |", "|---|---|---|---|---|---|---|---|"]
+    for (tl, cls), g in df.groupby(["time_limit_s", "class"], sort=True):
+        w = g.pivot_table(index="instance", columns="solver", values="gap_pct")
+        if "pyvrp" not in w:
+            w["pyvrp"] = float("nan")
+        better, equal = int((w["lns"] < w["pyvrp"]).sum()), int((w["lns"] == w["pyvrp"]).sum())
+        lines.append(f"| {tl:g} s | {cls} | {len(w)} | {w['lns'].mean():.3f} | {w['lns'].max():.3f} | "
+                     f"{w['pyvrp'].mean():.3f} | {w['pyvrp'].max():.3f} | {better} / {equal} / "
+                     f"{len(w) - better - equal} |")
+    return "\n".join(lines)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("files", nargs="+", type=Path)
     ap.add_argument("--time", type=float, default=10.0, help="seconds per run and solver")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--out", type=Path)
     ap.add_argument("--no-pyvrp", action="store_true")
+    ap.add_argument("--summary", action="store_true", help="print the markdown summary of the CSV files given as FILES")
     a = ap.parse_args()
+    if a.summary:
+        print(summary(a.files))
+        return 0
+    if a.out is None:
+        ap.error("--out is required unless --summary")
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     search(np.zeros((6, 6)), 2, time_limit=math.inf, seed=0, iterations=2)  # compile once, outside the clock
     a.out.parent.mkdir(parents=True, exist_ok=True)
