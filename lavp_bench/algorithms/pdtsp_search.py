@@ -488,7 +488,7 @@ def _neighbours(d: np.ndarray, n: int, k: int) -> np.ndarray:
 def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.ndarray | None = None,
            iterations: int | None = None, max_pairs: int = 0, max_string: int = 20, blink: float = 0.01,
            t0: float = 3.0, t1: float = 0.03, ls_gap: float = 10.0, neighbours: int = 30,
-           reach: int = 60, granular: int = 10) -> SearchResult:
+           reach: int = 60, granular: int = 10, cycle: int = 0) -> SearchResult:
     """Best PDTSP order found on the ``(2n+2, 2n+2)`` matrix ``d`` within ``time_limit`` seconds.
 
     ``seed`` drives every random choice. ``iterations`` (ruin-and-recreate steps) makes the budget a
@@ -500,6 +500,8 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
     (mean arc costs) how far above the current cost a candidate may be and still get local search,
     ``reach`` the longest 2-opt reversal (positions), ``granular`` how many nearest neighbours of a
     segment's ends Or-opt tries next to. ``neighbours`` the length of the neighbour lists (string removal).
+    ``cycle`` > 0: anneal in cycles of that many steps, each restarting from the best tour (0: one
+    cooling over the whole budget).
     Raises ValueError for a matrix of the wrong shape, an ``initial`` that is not a feasible order,
     or a bad budget.
     """
@@ -534,23 +536,29 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
     t_hi, t_lo = t0 * mean_arc, t1 * mean_arc
     mp = max_pairs if max_pairs > 0 else min(n, max(10, n // 4), 40)
     ms = max(1, min(max_string, 2 * n))
+    period = 0 if cycle <= 0 else cycle if iterations is None else min(cycle, max(1, iterations))
     done = 0
     chunk = 8
     while True:
         elapsed = time.perf_counter() - t_start
         if elapsed >= time_limit or (iterations is not None and done >= iterations):
             break
-        if iterations is not None:
-            k = min(chunk, iterations - done)
+        k = chunk if iterations is None else min(chunk, iterations - done)
+        if period:  # annealing cycles of `period` steps, each from the best tour so far
+            at = done % period
+            if at == 0 and done:
+                cur[:] = best
+            k = min(k, period - at)
+            f0, f1 = at / period, (at + k) / period
+        elif iterations is not None:
             f0, f1 = done / max(1, iterations), (done + k) / max(1, iterations)
-        else:
-            k = chunk
+        else:  # one cooling over the time limit, from the measured rate
             f0 = elapsed / time_limit
-        t_chunk = time.perf_counter()
-        if iterations is None:
             rate = done / max(elapsed, 1e-9) if done else 0.0
             f1 = min(1.0, f0 + (k / rate / time_limit if rate > 0 else 0.0))
-        _, c, improved = _anneal(dp, n, nbr, granular, cur, best, state, k, f0, f1, t_hi, t_lo, mp, ms, blink, ls_gap * mean_arc, reach)
+        t_chunk = time.perf_counter()
+        _, c, improved = _anneal(dp, n, nbr, granular, cur, best, state, k, f0, f1, t_hi, t_lo, mp, ms, blink,
+                                 ls_gap * mean_arc, reach)
         done += k
         if improved and c < best_cost:
             best_cost = c
