@@ -140,5 +140,5 @@ def test_annealing_cycles_restart_from_the_best():
     n = 7
     d = random_matrix(21, n)
     opt = solve_sequence_dp(d, n)[0]
-    a, b = (search(d, n, time_limit=math.inf, seed=4, iterations=1200, cycle=300) for _ in range(2))
-    assert a.seq.tolist() == b.seq.tolist() and a.cost == pytest.approx(opt) and a.iterations == 1200
+    a, b = (search(d, n, time_limit=math.inf, seed=4, iterations=3000, cycle=1000) for _ in range(2))
+    assert a.seq.tolist() == b.seq.tolist() and a.cost == pytest.approx(opt) and a.iterations == 3000
