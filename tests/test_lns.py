@@ -97,6 +97,8 @@ def test_bad_input():
         search(d, 3, time_limit=0, seed=0)
     with pytest.raises(ValueError, match="iterations"):
         search(d, 3, time_limit=1, seed=0, iterations=-1)
+    with pytest.raises(ValueError, match="iteration budget"):
+        search(d, 3, time_limit=math.inf, seed=0)
 
 
 @pytest.mark.parametrize("n", [0, 1])

@@ -18,11 +18,13 @@ PDTSP neighbourhoods and their evaluation):
   at their cheapest positions, evaluated for all ``O(L^2)`` pick-up/drop-off position pairs in
   ``O(L)`` with a suffix minimum over the drop-off's insertion costs; each candidate position is
   skipped ("blinks") with a small probability, which diversifies the insertions.
-- **Local search** (on candidates close to the current tour): Relocate-Pair (each pair out and
-  back at its best two positions, ``O(L)`` per pair), Or-opt of segments of 1-3 spots forward and
-  reversed within the window the precedences allow (``O(1)`` per move from the segment's two
-  interior costs), and 2-opt reversals of segments that hold no complete pair (``O(1)`` per move
-  with prefix sums of the forward and backward costs, so asymmetric costs are exact).
+- **Local search** (on candidates close to the current tour), with don't-look bits (only spots
+  whose arcs the step changed are examined, and those a move changes): 2-opt reversals of segments
+  that hold no complete pair, within ``reach`` positions (``O(1)`` per move with prefix sums of
+  the forward and backward costs, so asymmetric costs are exact); Or-opt of segments of 1-3 spots,
+  forward and reversed, within the window the precedences allow, next to the nearest neighbours
+  of the segment's ends (granular; ``O(1)`` per move); Relocate-Pair (the pair out and back at its
+  best two positions, ``O(L)`` per pair), on candidates likely to be accepted.
 - **Acceptance**: simulated annealing, temperature falling geometrically from ``t0`` to ``t1``
   (times the mean arc cost of the start tour) over the budget; the best tour is kept.
 
@@ -513,6 +515,8 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
         raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
     if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 0):
         raise ValueError(f"iterations must be a non-negative integer, got {iterations!r}")
+    if iterations is None and math.isinf(time_limit):
+        raise ValueError("time_limit=inf needs an iteration budget (iterations=...)")
     if initial is not None and not is_valid_sequence(initial, n):
         raise ValueError("initial is not a feasible order (0 first, 2n+1 last, every spot once, pick-ups first)")
     if n == 1:  # one feasible order: stop after the start tour (a given count still runs, so a warm-up compiles)
