@@ -548,6 +548,8 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
         if elapsed >= time_limit or (iterations is not None and done >= iterations):
             break
         k = chunk if iterations is None else min(chunk, iterations - done)
+        if done and math.isfinite(time_limit):  # do not run far past the time limit
+            k = max(1, min(k, int(done / max(elapsed, 1e-9) * (time_limit - elapsed)) + 1))
         if period:  # annealing cycles of `period` steps, each from the best tour so far
             at = done % period
             if at == 0 and done:
