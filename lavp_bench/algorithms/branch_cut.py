@@ -61,7 +61,8 @@ import numpy as np
 from pyscipopt import SCIP_LPSOLSTAT, SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, Model, quicksum
 
 from . import _separation as sep
-from .incumbent import improve, insertion_tour, iterated_local_search, lp_guided_tour, penalised
+from .incumbent import improve, lp_guided_tour, penalised
+from .pdtsp_search import search
 from .sequencing import is_valid_sequence, sequence_cost
 
 __all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "heuristic_tour", "BOUND_TOL", "FAMILIES"]
@@ -170,20 +171,13 @@ def _family_mask(families: Collection[str] | None) -> np.ndarray:
 # --------------------------------------------------------------------------------- heuristics
 
 
-def _ils_iterations(n: int, effort: float) -> int:
-    """Iterated-local-search rounds: ~1-3 s of one core at any N at ``effort=1``."""
-    return max(0, int(effort * min(2000.0, 60000 / max(n, 1) ** 1.5)))
-
-
 def heuristic_tour(dp: np.ndarray, n: int, *, seed: int, effort: float) -> np.ndarray:
-    """The tour branch-and-cut starts from: cheapest insertion in a seeded random order, then
-    iterated local search (~1-3 s at ``effort=1``). ``dp`` has no ``inf`` (:func:`penalised`).
-
-    The one place the initial incumbent comes from: point it at a stronger PDTSP heuristic
-    (``search(dp, n, time_limit=..., seed=seed).seq``) when one is available."""
-    rng = np.random.default_rng(seed)
-    seq = insertion_tour(dp, n, (rng.permutation(n) + 1).astype(np.int64))
-    return iterated_local_search(dp, n, seq, _ils_iterations(n, effort), seed)
+    """The tour branch-and-cut starts from: the suite's PDTSP heuristic
+    (:func:`~lavp_bench.algorithms.pdtsp_search.search`) for a number of ruin-and-recreate steps, so
+    the start is reproducible by seed (about 0.1-0.8 s at ``effort=1`` for N = 12-100; at N=35 it is
+    3-5 % below the former insertion + iterated local search start). ``dp`` has no ``inf``
+    (:func:`penalised`)."""
+    return search(dp, n, time_limit=math.inf, seed=seed, iterations=max(100, int(2000 * effort))).seq
 
 
 def _initial_tour(dp: np.ndarray, n: int, warm_start: Sequence[int] | None, seed: int,
