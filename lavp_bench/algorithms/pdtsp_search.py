@@ -517,7 +517,7 @@ def search(d: np.ndarray, n: int, *, time_limit: float, seed: int, initial: np.n
         raise ValueError(f"iterations must be a non-negative integer, got {iterations!r}")
     if iterations is None and math.isinf(time_limit):
         raise ValueError("time_limit=inf needs an iteration budget (iterations=...)")
-    if initial is not None and not is_valid_sequence(initial, n):
+    if initial is not None and not is_valid_sequence([int(s) for s in initial], n):
         raise ValueError("initial is not a feasible order (0 first, 2n+1 last, every spot once, pick-ups first)")
     if n == 1:  # one feasible order: stop after the start tour (a given count still runs, so a warm-up compiles)
         iterations = min(iterations or 0, 2)
