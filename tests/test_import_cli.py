@@ -36,7 +36,7 @@ def test_parser_name_and_help():
     assert "import" in sub.choices
     imp = sub.choices["import"]
     kinds = next(a for a in imp._actions if a.dest == "kind")
-    assert list(kinds.choices) == ["tsppd"]
+    assert list(kinds.choices) == ["tsppd", "pdtsp"]
 
 
 def test_import_one_file(tmp_path, capsys):

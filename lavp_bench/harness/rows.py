@@ -15,7 +15,7 @@ from typing import Any
 
 from lavp_bench.harness.tasks import Outcome, RunTask
 from lavp_bench.model.instance import Instance
-from lavp_bench.model.route import check_route
+from lavp_bench.model.route import BKS_RTOL, check_route
 from lavp_bench.model.solver import SolverOutput, get_solver_class
 
 
@@ -60,7 +60,24 @@ def make_row(task: RunTask, outcome: Outcome) -> dict[str, Any]:
         # a "proof" about another walk than the one returned is no proof
         row.update(proven_optimal=False, message=f"claimed {out.claimed_distance:.6f} but the walk measures "
                    f"{check.distance:.6f}; proof dropped")
+    if inst.best_known is not None and check.distance is not None:
+        _compare_best_known(row, inst.best_known.cost, check.distance)
     return row
+
+
+def _compare_best_known(row: dict[str, Any], bks: float, distance: float) -> None:
+    """Flag a checked tour below the instance's published best-known cost (a new best-known solution;
+    the row's walk keeps it), and a proof of optimality above it: a tour the route check replayed
+    is shorter than the proven optimum, so the suite is wrong somewhere (status ``error``)."""
+    tol = BKS_RTOL * max(1.0, bks)
+    if distance < bks - tol:
+        row["stats"] = {**(row.get("stats") or {}), "new_best_known": True}
+        note = f"new best-known solution: {distance:.6g} < published {bks:.6g} (tour in the walk)"
+        row["message"] = f"{row['message']}; {note}" if row.get("message") else note
+    elif row.get("proven_optimal") and distance > bks + tol:
+        row.update(status="error", proven_optimal=False,
+                   message=f"SUITE ERROR: 'proven optimal' {distance:.6g} is above the best-known tour's {bks:.6g}, "
+                           "which the route check replayed: the proof is wrong")
 
 
 def _check(instance: Instance, out: SolverOutput):

@@ -2,7 +2,8 @@
 
 Rows are written once and never updated (``run --retry-failed`` deletes a failed row before running it again). The reference columns (``optimum``, ``optimum_kind``,
 ``gap_pct``, ``gap_bound_pct``) are derived when rows are read, from every reference run of the same instance in the
-db, so a reference run added later (another sweep into the same db) fills in earlier rows' gaps.
+db, so a reference run added later (another sweep into the same db) fills in earlier rows' gaps; ``bks`` and
+``bks_gap_pct`` come from the stored instances' published best-known solutions (``best_known``).
 
 Concurrency: WAL journal plus a busy timeout, and a unique ``run_key``, so two sweeps on one db
 never corrupt it or duplicate a run.
@@ -42,13 +43,13 @@ RUN_COLUMNS = (
     "message", "stats", "walk", "versions", "commit", "host", "created_at", "run_key",
 )
 #: Columns computed when reading (see module docstring).
-DERIVED_COLUMNS = ("optimum", "optimum_kind", "gap_pct", "gap_bound_pct")
+DERIVED_COLUMNS = ("optimum", "optimum_kind", "gap_pct", "gap_bound_pct", "bks", "bks_gap_pct")
 #: The per-run CSV's columns (reports and ``check`` baselines), without the bulky walk.
 REPORT_COLUMNS = (
     "instance", "instance_hash", "n_users", "grid", "solver", "params", "seed", "status",
     "distance", "distance_kind", "optimum", "optimum_kind", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s",
     "wall_s", "order", "wait_mean", "wait_max", "ride_mean", "ride_max", "message", "stats",
-    "versions", "commit", "host", "created_at",
+    "versions", "commit", "host", "created_at", "bks", "bks_gap_pct",
 )
 
 _SQL_NAME = {"order": "event_order", "commit": "commit_id"}
@@ -351,7 +352,19 @@ class ResultStore:
                     raise StoreError(f"{self.path}: run {r[0]} column {c} holds {repr(v)[:40]}, not "
                                      f"{_EXPECTED.get(_TYPES.get(c, 'TEXT'))}: the db was edited or damaged")
             rows.append(row)
-        return add_reference_columns(rows)
+        return add_reference_columns(rows, best_known=self.best_known_costs())
+
+    def best_known_costs(self) -> dict[str, float]:
+        """``content hash -> cost`` of the stored instances' best-known solutions (the lowest where
+        several stored documents of one problem carry one)."""
+        with self._guard("reading instances"):
+            found = self.conn.execute("SELECT hash, json_extract(doc, '$.best_known.cost') FROM instances "
+                                      "WHERE json_extract(doc, '$.best_known.cost') IS NOT NULL").fetchall()
+        out: dict[str, float] = {}
+        for h, cost in found:
+            if isinstance(cost, (int, float)) and math.isfinite(cost):
+                out[h] = min(out.get(h, math.inf), float(cost))
+        return out
 
 
 #: Columns every row must have (what reports group and match runs by).
@@ -370,8 +383,10 @@ def _type_ok(column: str, value: Any) -> bool:
     return isinstance(value, str)
 
 
-def add_reference_columns(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Fill ``optimum``, ``optimum_kind``, ``gap_pct`` and ``gap_bound_pct`` per (instance hash, distance kind).
+def add_reference_columns(rows: list[dict[str, Any]], *,
+                          best_known: dict[str, float] | None = None) -> list[dict[str, Any]]:
+    """Fill ``optimum``, ``optimum_kind``, ``gap_pct`` and ``gap_bound_pct`` per (instance hash, distance kind),
+    and ``bks`` / ``bks_gap_pct`` from ``best_known`` (content hash -> published best-known cost).
 
     - ``proven``: a reference run proved its distance optimal (the exact DP, CP-SAT OPTIMAL, ...).
     - ``best-known``: no proof; the best distance any reference solver (exact, ortools, ...) found.
@@ -385,7 +400,12 @@ def add_reference_columns(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     never exceeds; None where there is neither a proof nor a bound.
 
     A negative gap against a ``proven`` optimum means a model or check bug: reports flag it.
+    ``bks_gap_pct`` is the gap to a published best-known solution (the literature's sets, kept in
+    the instance, :class:`lavp_bench.model.instance.BestKnown`); negative means a new best-known
+    solution (the row's walk holds it). It applies to the instance's own distances (not
+    ``continuous`` rows).
     """
+    best_known = best_known or {}
     refs: dict[tuple[str, str], dict[str, float]] = {}
     for r in rows:
         if not r.get("is_reference"):
@@ -404,6 +424,9 @@ def add_reference_columns(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         r["gap_pct"] = gap_pct(r["distance"], r["optimum"]) if r["status"] == "ok" else None
         at_most = ref.get("proven", ref.get("bound"))
         r["gap_bound_pct"] = gap_pct(r["distance"], at_most) if r["status"] == "ok" else None
+        bks = best_known.get(r["instance_hash"]) if r.get("distance_kind") != "continuous" else None
+        r["bks"] = bks
+        r["bks_gap_pct"] = gap_pct(r["distance"], bks) if r["status"] == "ok" else None
     return rows
 
 

@@ -35,7 +35,8 @@ from lavp_bench.model.reading import read_text
 FORMAT = "lavp-instance/1"
 MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
-_KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "start", "car_park", "users", "meta"}
+_KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "start", "car_park", "users", "meta",
+         "best_known"}
 #: Route semantics of cost-matrix instances; files without ``semantics`` are ``"closure"``.
 SEMANTICS = ("closure", "classic")
 DEFAULT_SEMANTICS = "closure"
@@ -58,6 +59,20 @@ class User:
     dropoff: Spot
 
 
+@dataclass(frozen=True)
+class BestKnown:
+    """A published best-known solution (BKS) of an instance: knowledge about the problem, not part of
+    it, so it stays out of the content hash. ``tour`` is a walk the route check replays to ``cost``
+    (:func:`lavp_bench.model.route.check_best_known`); ``source`` says where it comes from."""
+
+    cost: float
+    tour: tuple[Spot, ...]
+    source: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"cost": _num(self.cost), "tour": [_jsonable(s) for s in self.tour], "source": self.source}
+
+
 @dataclass(frozen=True, eq=False)
 class Instance:
     """An immutable LAVP instance. Build it with :func:`load_instance` or :func:`parse_instance`."""
@@ -72,6 +87,7 @@ class Instance:
     meta: dict[str, Any] = field(default_factory=dict)
     source: str | None = None  # file it was loaded from, if any
     semantics: str = DEFAULT_SEMANTICS  # cost-matrix instances only: "closure" or "classic"
+    best_known: BestKnown | None = None  # a published best-known solution, if any (not in the content hash)
 
     @property
     def n_users(self) -> int:
@@ -131,6 +147,8 @@ class Instance:
         d["car_park"] = _jsonable(self.car_park)
         d["users"] = [{"pickup": _jsonable(u.pickup), "dropoff": _jsonable(u.dropoff)} for u in self.users]
         d["meta"] = self.meta
+        if self.best_known is not None:
+            d["best_known"] = self.best_known.to_dict()
         return d
 
     def save(self, path: str | Path) -> Path:
@@ -143,7 +161,8 @@ class Instance:
     @cached_property
     def content_hash(self) -> str:
         """sha256 of the problem's canonical form: grid cells (even from a ``.map``), corner cutting,
-        costs, semantics and spots. Name and meta are left out: they do not change the problem.
+        costs, semantics and spots. Name, meta and a best-known solution are left out: they do not
+        change the problem.
         ``semantics`` enters only when it is ``"classic"``, so closure instances keep the hashes
         they had before the field existed."""
         d = self.to_dict()
@@ -154,7 +173,8 @@ class Instance:
         return hashlib.sha256(json.dumps(canonical, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
     def with_users(self, users: Iterable[User], *, name: str | None = None, meta: dict | None = None) -> Instance:
-        """A copy with other users (same map, start and car park), optionally renamed / new meta."""
+        """A copy with other users (same map, start and car park), optionally renamed / new meta; a
+        best-known solution is dropped (it solved another problem)."""
         inst = Instance(name or self.name, self.start, self.car_park, tuple(users), self.blocked,
                         self.corner_cutting, self.costs, dict(self.meta if meta is None else meta), None,
                         self.semantics)
@@ -170,6 +190,10 @@ def _short(value: Any, limit: int = 60) -> str:
 
 def _jsonable(spot: Spot) -> Any:
     return list(spot) if isinstance(spot, tuple) else spot
+
+
+def _num(v: float) -> int | float:
+    return int(v) if float(v).is_integer() else float(v)
 
 
 # ----------------------------------------------------------------------------------------- parsing
@@ -277,9 +301,26 @@ def parse_instance(data: Any, *, source: str | None = None) -> Instance:
         if not isinstance(u, dict) or set(u) != {"pickup", "dropoff"}:
             raise fail(f"users[{n}]", "must be an object with exactly 'pickup' and 'dropoff'")
         users.append(User(parse_spot(u["pickup"], f"users[{n}].pickup"), parse_spot(u["dropoff"], f"users[{n}].dropoff")))
-    inst = Instance(name, start, car_park, tuple(users), blocked, corner_cutting, costs, meta, source, semantics)
+    best_known = _parse_best_known(data["best_known"], parse_spot, fail) if "best_known" in data else None
+    inst = Instance(name, start, car_park, tuple(users), blocked, corner_cutting, costs, meta, source, semantics,
+                    best_known)
     validate(inst)
     return inst
+
+
+def _parse_best_known(value: Any, parse_spot, fail) -> BestKnown:
+    """The structure of ``best_known`` (its replay is :func:`lavp_bench.model.route.check_best_known`'s)."""
+    if not isinstance(value, dict) or set(value) != {"cost", "tour", "source"}:
+        raise fail("best_known", "must be an object with exactly 'cost', 'tour' and 'source'")
+    cost, tour, src = value["cost"], value["tour"], value["source"]
+    if isinstance(cost, bool) or not isinstance(cost, (int, float)) or not 0 <= cost <= MAX_COST:
+        raise fail("best_known.cost", f"must be a non-negative number at most {MAX_COST:g}, got {_short(cost)}")
+    if not isinstance(tour, list) or len(tour) < 2:
+        raise fail("best_known.tour", "must be a walk (a list of spots) from the start to the car park")
+    if not isinstance(src, str):
+        raise fail("best_known.source", f"must be a string, got {_short(src)}")
+    spots = tuple(parse_spot(v, f"best_known.tour[{i}]") for i, v in enumerate(tour))
+    return BestKnown(float(cost), spots, src)
 
 
 def _check_values(value: Any, where: str, depth: int, fail) -> None:

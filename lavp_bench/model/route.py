@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from lavp_bench.model.errors import InstanceError
 from lavp_bench.model.grid import SQRT2, is_legal_move
 from lavp_bench.model.instance import Instance
 
@@ -97,6 +98,29 @@ def check_route(instance: Instance, walk: Sequence[Any]) -> RouteCheck:
         wait=[float(p) for p in serving.picked_at],
         ride=[float(d - p) for d, p in zip(serving.served_at, serving.picked_at)],
     )
+
+
+#: Relative tolerance of a best-known cost against its tour's replayed distance (float sums).
+BKS_RTOL = 1e-9
+
+
+def check_best_known(instance: Instance, *, source: str | None = None) -> RouteCheck:
+    """Replay the instance's best-known tour; raise :class:`InstanceError` (naming ``source``, else
+    the instance's file, and the field) if it breaks a rule (precedence, each node once, ...) or its
+    distance is not the stated cost. Returns the check (``None``-free) when it holds."""
+    bks = instance.best_known
+    if bks is None:
+        raise InstanceError("no best-known solution to check", source=source or instance.source, field="best_known")
+    check = check_route(instance, list(bks.tour))
+    where = source or instance.source
+    if not check.valid:
+        raise InstanceError(f"tour fails the route check at step {check.step}: {check.violation}", source=where,
+                            field="best_known.tour")
+    assert check.distance is not None
+    if abs(check.distance - bks.cost) > BKS_RTOL * max(1.0, bks.cost):
+        raise InstanceError(f"states {bks.cost:g} but its tour measures {check.distance:g}", source=where,
+                            field="best_known.cost")
+    return check
 
 
 def trim_to_route_end(instance: Instance, walk: Sequence[Any]) -> list[Any]:

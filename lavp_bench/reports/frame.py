@@ -23,7 +23,7 @@ from lavp_bench.reports.tables import solver_label
 
 _INTS = ("n_users", "seed")
 _FLOATS = ("distance", "claimed_distance", "optimum", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s", "wall_s",
-           "wait_mean", "wait_max", "ride_mean", "ride_max")
+           "wait_mean", "wait_max", "ride_mean", "ride_max", "bks", "bks_gap_pct")
 _BOOLS = ("proven_optimal", "is_reference")
 _JSON = ("stats", "versions")
 #: Columns of :func:`read_runs`, before the ``stats.*`` ones.

@@ -69,7 +69,7 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
     """
     ints = {"n_users", "seed"}
     floats = {"distance", "optimum", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s", "wall_s",
-              "wait_mean", "wait_max", "ride_mean", "ride_max"}
+              "wait_mean", "wait_max", "ride_mean", "ride_max", "bks", "bks_gap_pct"}
     out = []
     reader = csv.DictReader(io.StringIO(read_text(path, what="CSV file"), newline=""))
     for line, r in enumerate(reader, start=2):

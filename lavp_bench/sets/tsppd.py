@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,7 +40,7 @@ from lavp_bench.model.instance import FORMAT, SEMANTICS, Instance, parse_instanc
 from lavp_bench.model.reading import read_text
 from lavp_bench.sets.tsplib import MAX_DIMENSION, MAX_VALUE, read_tsplib
 
-__all__ = ["read_tsppd", "import_tsppd", "tsppd_files", "safe_file_name", "ImportResult", "ATTRIBUTION"]
+__all__ = ["read_tsppd", "import_tsppd", "import_files", "tsppd_files", "safe_file_name", "ImportResult", "ATTRIBUTION"]
 
 ATTRIBUTION = ("tsppdlib, Grubhub's public TSPPD test library (github.com/grubhub/tsppdlib): TSPLIB format "
                "extended with a PRECEDENCE_SECTION")
@@ -251,21 +251,28 @@ def import_tsppd(paths: Iterable[str | Path], out_dir: str | Path, *, semantics:
     ``failed`` and the rest still import. ``strict`` stops at the first failure instead, raising
     it before anything is written.
     """
+    return import_files(tsppd_files(paths), out_dir, lambda f: read_tsppd(f, semantics=semantics), strict=strict)
+
+
+def import_files(files: list[Path], out_dir: str | Path, read: Callable[[Path], Instance], *,
+                 strict: bool = False) -> ImportResult:
+    """Write ``read(file)`` of each file as ``out_dir/NAME.json`` (the importers' shared loop; see
+    :func:`import_tsppd` for the failure rules)."""
     out = Path(out_dir)
-    files = tsppd_files(paths)
     if strict:  # all or nothing: check every file before writing any (one at a time, memory stays flat)
-        _convert_all(files, out, semantics, strict=True, write=False)
-    return _convert_all(files, out, semantics, strict=strict, write=True)
+        _convert_all(files, out, read, strict=True, write=False)
+    return _convert_all(files, out, read, strict=strict, write=True)
 
 
-def _convert_all(files: list[Path], out: Path, semantics: str, *, strict: bool, write: bool) -> ImportResult:
+def _convert_all(files: list[Path], out: Path, read: Callable[[Path], Instance], *, strict: bool,
+                 write: bool) -> ImportResult:
     result = ImportResult()
     taken: dict[str, str] = {}  # output file name -> input that took it
     if write:
         out.mkdir(parents=True, exist_ok=True)
     for f in files:
         try:
-            inst = read_tsppd(f, semantics=semantics)
+            inst = read(f)
             target = safe_file_name(inst.name) + ".json"
             if target in taken:
                 raise InstanceError(f"name {inst.name[:60]!r} gives the output file {target}, already taken by "
