@@ -4,6 +4,8 @@
   256x256 street map) and as the map grows (20..256 cells a side); where the DP ends (time and
   memory by N) and how OR-Tools' gap depends on its time limit.
 - ``bench tsppd``: exact DP, OR-Tools and DL-ACO's sequencing layer on the Grubhub TSPPD set.
+- ``bench literature``: every applicable solver on the literature's PDTSP sets (Dumitrescu, RBO00,
+  PDP-X) against their best-known solutions: gap by set and size, time to 1 % / 0.1 %, profiles.
 - ``bench exact``: time to proof by N of the DP, branch-and-cut, the plain MIP and CP-SAT, the
   certified gap where no proof came, heuristics against the proof or bound.
 - ``bench city``: what the 8-connected grid costs against the continuous (visibility-graph)
@@ -84,6 +86,34 @@ def add_parser(sub) -> None:
                    help="largest N exact runs on (default: every instance)")
     t.set_defaults(func=main_tsppd)
 
+    lit = kinds.add_parser("literature", help="every solver on the literature's PDTSP sets against their best-known "
+                                              "solutions",
+                           description="exact (branch-and-cut, time-limited), lns (when installed), pyvrp, vroom, "
+                                       "ortools, insertion, dlaco and spotnet on imported PDTSP instances with a "
+                                       "best_known solution (default: the shipped subset instances/pdtsp-literature; "
+                                       "all 463: lavp-bench import pdtsp ../shared/data/pdtsp-literature --out DIR); "
+                                       "writes literature.md, gap / time-to-target / bound CSVs, runs.csv and "
+                                       "performance profiles.")
+    _sweep_args(lit, "literature")
+    lit.add_argument("--instances", metavar="DIR", action="append",
+                     help="folder (or file) of imported PDTSP instances; repeatable (default "
+                          "instances/pdtsp-literature)")
+    lit.add_argument("--quick", action="store_true", help="about a minute: 5 shipped instances (N 5..50), 2 s limits")
+    lit.add_argument("--sets", metavar="LIST", help="only these sets: Dumitrescu,RBO00,PDP-X (default all)")
+    lit.add_argument("--solvers", metavar="LIST", help="solver families (default exact,lns,pyvrp,vroom,ortools,"
+                                                      "insertion,dlaco,spotnet; the ones not installed are left out)")
+    lit.add_argument("--time-limit", type=positive_number, metavar="S",
+                     help="seconds per heuristic run: lns, pyvrp, vroom, ortools (default 60; quick 2)")
+    lit.add_argument("--exact-time-limit", type=positive_number, metavar="S",
+                     help="branch-and-cut seconds of exact (default 60; quick 5)")
+    lit.add_argument("--exact-max-users", type=non_negative_int, metavar="N",
+                     help="exact runs up to this N, skipped above (default 100)")
+    lit.add_argument("--per-class", type=positive_int, metavar="K",
+                     help="only the first K instances (by size, then name) of each set and size class")
+    lit.add_argument("--max-nodes", type=positive_int, metavar="N", help="only instances of at most N nodes")
+    lit.add_argument("--seeds", type=positive_int, metavar="K", help="seeds of the stochastic solvers (default 1)")
+    lit.set_defaults(func=main_literature)
+
     e = kinds.add_parser("exact", help="time to proof: DP, branch-and-cut, plain MIP, CP-SAT; gaps at a budget",
                          description="DP, branch-and-cut (with and without separated cuts) and CP-SAT on the Grubhub "
                                      "set and literature-style Euclidean instances (N 5..100), OR-Tools routing as a "
@@ -128,7 +158,10 @@ def _command(args, name: str) -> str:
         if key in ("func", "command", "bench", "paths") or value is None or value is False:
             continue
         flag = "--" + key.replace("_", "-")
-        parts += [flag] if value is True else [flag, str(value)]
+        if isinstance(value, list):  # a repeatable flag
+            parts += [p for v in value for p in (flag, str(v))]
+        else:
+            parts += [flag] if value is True else [flag, str(value)]
     return " ".join(parts)
 
 
@@ -169,6 +202,23 @@ def main_tsppd(args) -> int:
                          dp_max_users=args.dp_max_users, workers=args.workers)
     result = run_tsppd(args.out, cfg, db=args.db, progress=not args.no_progress,
                        command=_command(args, "tsppd"))
+    return _report(result, args.out)
+
+
+def main_literature(args) -> int:
+    from lavp_bench.experiments.common import with_overrides
+    from lavp_bench.experiments.literature import LITERATURE_FULL, LITERATURE_QUICK, run_literature
+
+    def items(text: str | None) -> tuple[str, ...] | None:
+        return tuple(v.strip() for v in text.split(",") if v.strip()) if text else None
+
+    cfg = with_overrides(LITERATURE_QUICK if args.quick else LITERATURE_FULL,
+                         instances=tuple(args.instances) if args.instances else None, sets=items(args.sets),
+                         solvers=items(args.solvers), time_limit=args.time_limit,
+                         exact_time_limit=args.exact_time_limit, exact_max_users=args.exact_max_users,
+                         per_class=args.per_class, max_nodes=args.max_nodes, seeds=args.seeds, workers=args.workers)
+    result = run_literature(args.out, cfg, db=args.db, progress=not args.no_progress,
+                            command=_command(args, "literature"))
     return _report(result, args.out)
 
 

@@ -66,6 +66,11 @@ DEFAULT_SIZE_MAP = CITY_MAPS / "Paris_1_256.map"
 DEFAULT_TSPPD = _shipped("tsppd-grubhub")
 
 
+#: The literature's PDTSP instances ``bench literature --quick`` and the tests use (the full sets:
+#: ``lavp-bench import pdtsp ../shared/data/pdtsp-literature``).
+DEFAULT_LITERATURE = _shipped("pdtsp-literature")
+
+
 DEFAULT_CITY = _shipped("city")
 
 

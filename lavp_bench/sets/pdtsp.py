@@ -39,7 +39,7 @@ from lavp_bench.model.route import check_best_known
 from lavp_bench.sets.tsplib import MAX_DIMENSION
 from lavp_bench.sets.tsppd import ImportResult, import_files
 
-__all__ = ["read_pdtsp", "import_pdtsp", "read_pdtsp_solution", "with_best_known", "pdtsp_files", "is_pdtsp_file",
+__all__ = ["read_pdtsp", "import_pdtsp", "literature_set", "SETS", "read_pdtsp_solution", "with_best_known", "pdtsp_files", "is_pdtsp_file",
            "ATTRIBUTION", "SUFFIXES"]
 
 ATTRIBUTION = ("PDTSP benchmark sets (Dumitrescu et al. 2010; Renaud, Boctor & Ouenniche 2000; PDP-X, Pacheco et "
@@ -47,6 +47,8 @@ ATTRIBUTION = ("PDTSP benchmark sets (Dumitrescu et al. 2010; Renaud, Boctor & O
                "Transportation Science 57(2), 2023 (MIT licence)")
 SUFFIXES = (".txt", ".pdt")
 TERMINATOR = "-999"
+#: The sets, named as their folders are (``meta.set`` of an imported instance, :func:`literature_set`).
+SETS = ("Dumitrescu", "RBO00", "PDP-X")
 MAX_COORD = 1e9  # nint distances of such points still sum exactly in float64
 
 
@@ -78,7 +80,7 @@ def read_pdtsp(path: str | Path, *, semantics: str = "classic", solution: str | 
     doc: dict[str, Any] = {
         "format": FORMAT, "name": path.stem, "costs": costs.tolist(), "semantics": semantics, "start": 0,
         "car_park": 2 * n + 1, "users": [{"pickup": 1 + i, "dropoff": 1 + n + i} for i in range(n)],
-        "meta": {"source": path.name, "attribution": ATTRIBUTION, "end": "closed", "edge_weights": "NINT_EUC_2D",
+        "meta": {"source": path.name, "set": _set_of(path), "attribution": ATTRIBUTION, "end": "closed", "edge_weights": "NINT_EUC_2D",
                  "locations": locations, "coords": xy.tolist()},
     }
     inst = parse_instance(doc, source=str(path))
@@ -87,6 +89,25 @@ def read_pdtsp(path: str | Path, *, semantics: str = "classic", solution: str | 
         cost, tour = read_pdtsp_solution(sol, locations)
         inst = with_best_known(inst, cost, tour, source=Path(sol).name, checked_as=str(sol))
     return inst
+
+
+def _set_of(path: Path) -> str | None:
+    """The set a file belongs to: the nearest enclosing folder named like one of :data:`SETS`."""
+    return next((p.name for p in path.resolve().parents if p.name in SETS), None)
+
+
+def literature_set(inst: Instance) -> str:
+    """The literature set of an imported instance: ``meta.set``, else guessed from its name
+    (``probNN*`` Dumitrescu, ``X-n*`` PDP-X, other RBO00 names), else ``"other"``."""
+    known = inst.meta.get("set")
+    if isinstance(known, str) and known:
+        return known
+    name = inst.name
+    if name.startswith("prob"):
+        return "Dumitrescu"
+    if name.startswith("X-n"):
+        return "PDP-X"
+    return "RBO00" if inst.meta.get("edge_weights") == "NINT_EUC_2D" else "other"
 
 
 def with_best_known(inst: Instance, cost: float, tour: list[Any], *, source: str,
