@@ -108,6 +108,8 @@ def add_parser(sub) -> None:
                      help="branch-and-cut seconds of exact (default 60; quick 5)")
     lit.add_argument("--exact-max-users", type=non_negative_int, metavar="N",
                      help="exact runs up to this N, skipped above (default 100)")
+    lit.add_argument("--names", metavar="LIST", help="only instances whose name matches one of these patterns, "
+                                                    "e.g. 'prob*,EIL101A,X-n1001-k43A'")
     lit.add_argument("--per-class", type=positive_int, metavar="K",
                      help="only the first K instances (by size, then name) of each set and size class")
     lit.add_argument("--max-nodes", type=positive_int, metavar="N", help="only instances of at most N nodes")
@@ -214,7 +216,7 @@ def main_literature(args) -> int:
 
     cfg = with_overrides(LITERATURE_QUICK if args.quick else LITERATURE_FULL,
                          instances=tuple(args.instances) if args.instances else None, sets=items(args.sets),
-                         solvers=items(args.solvers), time_limit=args.time_limit,
+                         names=items(args.names), solvers=items(args.solvers), time_limit=args.time_limit,
                          exact_time_limit=args.exact_time_limit, exact_max_users=args.exact_max_users,
                          per_class=args.per_class, max_nodes=args.max_nodes, seeds=args.seeds, workers=args.workers)
     result = run_literature(args.out, cfg, db=args.db, progress=not args.no_progress,

@@ -17,6 +17,7 @@ import statistics
 import time
 from collections import defaultdict
 from dataclasses import asdict, dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +61,7 @@ class LiteratureConfig:
 
     instances: tuple[str, ...] = (str(DEFAULT_LITERATURE),)  # folders / files of imported PDTSP instances
     sets: tuple[str, ...] = SETS  # only instances of these sets
-    names: tuple[str, ...] | None = None  # only instances with these names
+    names: tuple[str, ...] | None = None  # only instances whose name matches one of these (fnmatch patterns: prob*)
     per_class: int | None = None  # only the first k instances (by size, then name) of each (set, size class)
     max_nodes: int | None = None  # only instances with at most this many nodes
     solvers: tuple[str, ...] = LITERATURE_SOLVERS
@@ -117,7 +118,7 @@ def literature_instances(cfg: LiteratureConfig) -> list[Instance]:
     """The configured instances that carry a best-known solution, sorted by set, size and name."""
     insts = [i for i in load_instances(cfg.instances) if not i.is_grid and i.best_known is not None]
     insts = [i for i in insts if literature_set(i) in cfg.sets
-             and (cfg.names is None or i.name in cfg.names)
+             and (cfg.names is None or any(fnmatchcase(i.name, p) for p in cfg.names))
              and (cfg.max_nodes is None or 2 * i.n_users + 1 <= cfg.max_nodes)]
     insts.sort(key=lambda i: (SETS.index(literature_set(i)) if literature_set(i) in SETS else 99, i.n_users, i.name))
     if cfg.per_class is not None:
