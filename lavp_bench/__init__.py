@@ -25,13 +25,14 @@ from lavp_bench.model.errors import (
     StoreError,
 )
 from lavp_bench.model.instance import (
+    BestKnown,
     Instance,
     User,
     load_instance,
     load_instances,
     parse_instance,
 )
-from lavp_bench.model.route import RouteCheck, check_route
+from lavp_bench.model.route import RouteCheck, check_best_known, check_route
 from lavp_bench.model.solver import (
     Solver,
     SolverOutput,
@@ -43,9 +44,10 @@ from lavp_bench.model.solver import (
 from lavp_bench.reports.build import build_reports
 from lavp_bench.reports.frame import read_runs
 from lavp_bench.sets.generate import generate_set
+from lavp_bench.sets.pdtsp import read_pdtsp
 
 __all__ = [
-    "Instance", "InstanceError", "LavpError", "ResultStore", "RouteCheck", "RunResult", "Solver", "SolverOutput",
+    "BestKnown", "check_best_known", "read_pdtsp", "Instance", "InstanceError", "LavpError", "ResultStore", "RouteCheck", "RunResult", "Solver", "SolverOutput",
     "SolverSpec", "SolverSpecError", "StoreError", "SweepSummary", "User", "build_reports", "check_route",
     "generate_set", "get_solver_class", "load_instance", "load_instances", "parse_instance", "parse_spec",
     "read_runs", "run_sweep", "solve", "solver_names",

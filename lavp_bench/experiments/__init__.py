@@ -1,5 +1,5 @@
 """Experiments, one module each: ``reproduce paper`` (:mod:`.paper`), ``bench scale`` (:mod:`.scale`),
-``bench tsppd`` (:mod:`.tsppd`), ``bench exact`` (:mod:`.exact`), ``bench city`` (:mod:`.city`) and ``bench spotnet``
+``bench tsppd`` (:mod:`.tsppd`), ``bench literature`` (:mod:`.literature`), ``bench exact`` (:mod:`.exact`), ``bench city`` (:mod:`.city`) and ``bench spotnet``
 (:mod:`.spotnet`, imported by its command only: it loads torch); what the benchmarks share is in
 :mod:`.common`. Statistics, plots and report headers come from :mod:`lavp_bench.reports`."""
 
@@ -19,6 +19,13 @@ from lavp_bench.experiments.common import (
                                            with_overrides,
 )
 from lavp_bench.experiments.exact import EXACT_FULL, EXACT_QUICK, ExactBenchConfig, exact_plan, run_exact_bench
+from lavp_bench.experiments.literature import (
+                                           LITERATURE_FULL,
+                                           LITERATURE_QUICK,
+                                           LiteratureConfig,
+                                           literature_plan,
+                                           run_literature,
+)
 from lavp_bench.experiments.scale import (
                                            SCALE_FULL,
                                            SCALE_QUICK,
@@ -37,5 +44,5 @@ __all__ = [
     "DLACO_OCTILE_BIG_MAP", "DLACO_SEQUENCING", "EXACT_FULL", "EXACT_QUICK", "ExactBenchConfig", "FAMILIES", "SCALE_FULL", "SCALE_QUICK", "TSPPD_FULL", "TSPPD_QUICK",
     "ScaleConfig", "TsppdConfig", "city_plan", "crop_center", "exact_plan", "dp_probe", "growth_exponent", "run_city_gap",
     "run_exact_bench", "run_scale", "run_tsppd", "scale_plan", "setting_label", "size_instances", "tsppd_plan", "users_instances",
-    "with_overrides",
+    "with_overrides", "LITERATURE_FULL", "LITERATURE_QUICK", "LiteratureConfig", "literature_plan", "run_literature",
 ]
