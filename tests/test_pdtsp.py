@@ -139,6 +139,8 @@ def test_sol_becomes_best_known_and_stays_out_of_the_hash(tmp_path):
     ({"cost": 1, "route": [0, 2, 3, 1, 7, 0]}, r"field 'route\[4\]': must be a location position in 0..4"),
     ({"cost": -1, "route": [0, 0]}, r"field 'cost': must be a non-negative number"),
     ({"cost": 1, "route": [1, 2, 3, 4, 0]}, r"field 'route': the closed tour must start and end at the depot 0"),
+    ({"instance": "prob5a", "cost": 1, "route": [0, 2, 3, 1, 4, 0]}, r"field 'instance': names instance 'prob5a', "
+                                                                    r"not 'toy'"),
 ])
 def test_bad_sol_is_refused_naming_the_sol_file(tmp_path, sol, message):
     p = write(tmp_path, TOY, sol=sol)

@@ -86,7 +86,7 @@ def read_pdtsp(path: str | Path, *, semantics: str = "classic", solution: str | 
     inst = parse_instance(doc, source=str(path))
     sol = path.with_suffix(".sol") if solution is True else solution
     if sol and (solution is not True or Path(sol).is_file()):
-        cost, tour = read_pdtsp_solution(sol, locations)
+        cost, tour = read_pdtsp_solution(sol, locations, instance=path)
         inst = with_best_known(inst, cost, tour, source=Path(sol).name, checked_as=str(sol))
     return inst
 
@@ -182,9 +182,12 @@ def _parse_text(path: Path) -> tuple[list[tuple[float, float]], list[int], list[
     return coords, pair, [k == 0 for k in kind]
 
 
-def read_pdtsp_solution(path: str | Path, locations: list[int]) -> tuple[float, list[int]]:
+def read_pdtsp_solution(path: str | Path, locations: list[int], *,
+                        instance: Path | None = None) -> tuple[float, list[int]]:
     """``(cost, walk)`` from a ``.sol`` file: the route (0-based file positions, the depot first and
-    last) as a walk over the instance's nodes (``locations[node]`` = a node's file position)."""
+    last) as a walk over the instance's nodes (``locations[node]`` = a node's file position). With
+    ``instance`` (the instance file), the solution's ``instance`` key, if any, must name it (its
+    name with or without the suffix: one PDP-X file writes it with)."""
     path = Path(path)
     src = str(path)
     try:
@@ -196,6 +199,9 @@ def read_pdtsp_solution(path: str | Path, locations: list[int]) -> tuple[float, 
     if not isinstance(data, dict):
         raise InstanceError(f"expected a JSON object, got {type(data).__name__}", source=src)
     cost, route = data.get("cost"), data.get("route")
+    named = data.get("instance")
+    if instance is not None and named is not None and named not in (instance.stem, instance.name):
+        raise InstanceError(f"names instance {str(named)[:60]!r}, not {instance.stem!r}", source=src, field="instance")
     if isinstance(cost, bool) or not isinstance(cost, (int, float)) or not math.isfinite(cost) or cost < 0:
         raise InstanceError(f"must be a non-negative number, got {str(cost)[:40]}", source=src, field="cost")
     n_loc = len(locations) - 1
