@@ -212,6 +212,14 @@ def test_new_best_known_flag_and_bks_gap(tmp_path):
     assert check_route(inst, json.loads(ex["walk"])).distance == ex["distance"]  # the new tour is kept
     df = lb.read_runs(db)
     assert df["bks_gap_pct"].dtype == np.float64 and df["bks_gap_pct"].notna().all()
+    from lavp_bench.reports.tables import summary_by_solver
+
+    with ResultStore(db, create=False) as s:
+        md = summary_by_solver(s.rows())
+    header = next(line for line in md.splitlines() if line.startswith("| solver"))
+    exact_line = next(line for line in md.splitlines() if line.startswith("| exact"))
+    assert header.rstrip(" |").endswith("mean gap to BKS %")
+    assert exact_line.rstrip(" |").endswith(f"{ex['bks_gap_pct']:.2f}")
 
 
 def test_bks_gap_columns_from_reference_rows():

@@ -117,6 +117,8 @@ def summary_by_solver(rows: list[dict[str, Any]]) -> str:
     out = []
     for kind in sorted({k[0] for k in groups}):
         table = []
+        # instances with a published best-known solution add its gap (the literature's sets)
+        with_bks = any(r.get("bks") is not None for (k, _, _), rs in groups.items() if k == kind for r in rs)
         for (_, label, n), rs in sorted((k, v) for k, v in groups.items() if k[0] == kind):
             ok = [r for r in rs if r["status"] == "ok"]
             gaps = [r["gap_pct"] for r in ok if r.get("gap_pct") is not None]
@@ -129,9 +131,11 @@ def summary_by_solver(rows: list[dict[str, Any]]) -> str:
                           fmt(mean([r["distance"] for r in ok])), fmt(mean(gaps), 2), fmt(max(gaps), 2) if gaps else "",
                           "/".join(sorted(kinds)), fmt(mean([r["prep_s"] or 0.0 for r in ok])),
                           fmt(mean([r["solve_s"] or 0.0 for r in ok])), fmt(mean([r["wall_s"] or 0.0 for r in rs]))])
+            if with_bks:
+                table[-1].append(fmt(mean([r["bks_gap_pct"] for r in ok if r.get("bks_gap_pct") is not None]), 2))
         out.append(f"### Per solver and number of users ({DISTANCE_KIND_NOTE.get(kind, kind)})\n\n" + markdown_table(
             ["solver", "N", "runs", "valid", "not ok", "mean distance", "mean gap %", "max gap %", "gap vs",
-             "mean prep s", "mean solve s", "mean wall s"], table))
+             "mean prep s", "mean solve s", "mean wall s", *(["mean gap to BKS %"] if with_bks else [])], table))
     return "\n\n".join(out)
 
 
