@@ -39,7 +39,7 @@ def test_plan_and_config_checks():
     plan = literature_plan(LITERATURE_QUICK, [])
     specs = [s for s, _ in plan]
     assert specs[0] == "exact:max_users=100,time_limit=5" and "pyvrp:time_limit=2" in specs
-    assert "vroom:time_limit=2" in specs and "insertion" in specs and "spotnet" in specs
+    assert "vroom:scale=1,time_limit=2" in specs and "insertion" in specs and "spotnet" in specs
     for bad in ({"sets": ("TSPLIB",)}, {"solvers": ("gurobi",)}, {"time_limit": 0}):
         with pytest.raises(LavpError):
             replace(LiteratureConfig(), **bad)

@@ -105,7 +105,9 @@ def literature_plan(cfg: LiteratureConfig, instances: list[Instance]) -> list[Pl
         "exact": f"exact:max_users={cfg.exact_max_users},time_limit={cfg.exact_time_limit:g}",
         "lns": f"lns:time_limit={t}",
         "pyvrp": f"pyvrp:time_limit={t}",
-        "vroom": f"vroom:time_limit={t}",
+        # the literature's costs are integers: scale 1 keeps VROOM's sums in range (its default 10000
+        # overflows at RBO00's coordinates, ~10^4)
+        "vroom": f"vroom:scale=1,time_limit={t}",
         "ortools": f"ortools:time_limit={t}",
         "insertion": "insertion",
         "dlaco": DLACO_SEQUENCING,
@@ -268,16 +270,16 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
     # summary
     errors = suite_errors(rows)
     new = [r for r in rows if r["status"] == "ok" and (r.get("bks_gap_pct") or 0.0) < -GAP_EPS]
-    ex = [r for r in rows if r["solver"] == "exact"]
+    ex = [r for r in rows if r["solver"] == "exact" and r["status"] != "skipped"]
     proven = [r for r in ex if r["status"] == "ok" and r.get("proven_optimal")]
     summary = [f"- {len(instances)} instances: " + ", ".join(f"{s} {sum(1 for i in instances if literature_set(i) == s)}"
                                                              for s in SETS if any(literature_set(i) == s for i in instances))
                + f"; heuristics at {cfg.time_limit:g} s, exact (branch-and-cut, N <= {cfg.exact_max_users}) at "
                f"{cfg.exact_time_limit:g} s, {cfg.seeds} seed(s) of the stochastic solvers."]
     if ex:
-        summary.append(f"- exact proves {len(proven)} of {len(ex)} runs optimal; every proven optimum equals the BKS"
-                       if all(abs(r.get("bks_gap_pct") or 0.0) <= GAP_EPS for r in proven) else
-                       f"- exact proves {len(proven)} of {len(ex)} runs optimal")
+        equal = sum(abs(r.get("bks_gap_pct") or 0.0) <= GAP_EPS for r in proven)
+        summary.append(f"- exact proves {len(proven)} of its {len(ex)} runs optimal (N <= {cfg.exact_max_users}); "
+                       f"{equal} of these optima equal the BKS, {len(proven) - equal} are below it (new best-known).")
     for lb in labels:
         gaps = [r["bks_gap_pct"] for r in rows if row_label(r) == lb and r["status"] == "ok"
                 and r.get("bks_gap_pct") is not None]
