@@ -262,9 +262,14 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
     from lavp_bench.reports.style import save, solver_styles
 
     styles = solver_styles(labels)
-    for metric, name in (("distance", "literature_profile_distance.png"), ("time_s", "literature_profile_time.png")):
-        fig = performance_profile_figure(rows, metric, kind="matrix", styles=styles)
-        if fig is not None:
+    # a profile counts only instances every solver attempted: exact is skipped above its N, so the
+    # heuristics get a second profile over every instance
+    heuristics = [r for r in rows if r["solver"] != "exact"]
+    for metric, name, rs in (("distance", "literature_profile_distance.png", rows),
+                             ("time_s", "literature_profile_time.png", rows),
+                             ("distance", "literature_profile_distance_heuristics.png", heuristics)):
+        fig = performance_profile_figure(rs, metric, kind="matrix", styles=styles)
+        if fig is not None and (rs is rows or len(heuristics) < len(rows)):
             written[name] = save(fig, out / name)
 
     # summary
@@ -307,8 +312,12 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
             "the published tour can be from the optimum at most, certified by exact's bound.\n\n"
             + markdown_table(bh, bt)]
     if "literature_profile_distance.png" in written:
-        text.append("## Performance profiles\n\n![distance](literature_profile_distance.png)\n\n"
-                    "![time](literature_profile_time.png)")
+        text.append("## Performance profiles\n\nOn the instances every solver attempted (a solver's tour against "
+                    "the best tour any of them found there):\n\n![distance](literature_profile_distance.png)\n\n"
+                    "![time](literature_profile_time.png)"
+                    + ("\n\nThe heuristics alone, on every instance:\n\n"
+                       "![distance, heuristics](literature_profile_distance_heuristics.png)"
+                       if "literature_profile_distance_heuristics.png" in written else ""))
     md = out / "literature.md"
     md.write_text("\n\n".join(text) + "\n")
     written["literature.md"] = md
