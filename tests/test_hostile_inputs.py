@@ -262,7 +262,7 @@ _VALUES = st.recursive(_SCALARS, lambda inner: st.lists(inner, max_size=4) | st.
                                                                                             inner, max_size=4),
                        max_leaves=12)
 _FIELDS = st.sampled_from(sorted({"format", "name", "grid", "costs", "corner_cutting", "start", "car_park", "users",
-                                  "meta", "extra"}))
+                                  "meta", "best_known", "extra"}))
 
 
 def _hostile_doc(base: dict, changes: dict) -> str:

@@ -8,10 +8,13 @@ import math
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import lavp_bench as lb
 from lavp_bench.harness.rows import _compare_best_known
@@ -254,3 +257,15 @@ def test_shipped_instances_equal_a_fresh_import(tmp_path):
         src = next(SHARED.rglob(shipped.meta["source"]))
         fresh = read_pdtsp(src)
         assert fresh.content_hash == shipped.content_hash and fresh.best_known == shipped.best_known
+
+
+@settings(max_examples=80, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@given(lines=st.lists(st.text(alphabet="0123456789 .-\nx", max_size=30), max_size=12))
+def test_reader_raises_only_instance_errors(lines):
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "h.txt"
+        path.write_text("\n".join(lines))
+        try:
+            read_pdtsp(path)
+        except InstanceError as e:
+            assert str(path) in str(e) and "\n" not in str(e)
