@@ -248,7 +248,9 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
     bh = ["instance", "set", "N", "BKS", "exact status", "exact tour", "certified bound", "proven optimal",
           "BKS gap at most %", "exact s"]
     bt: list[list[Any]] = []
-    for r in sorted((r for r in rows if r["solver"] == "exact"), key=run_order):
+    set_index = {s: k for k, s in enumerate(SETS)}
+    for r in sorted((r for r in rows if r["solver"] == "exact"), key=lambda r: (
+            set_index.get(group_of.get((r["instance_hash"], r["instance"]), ("",))[0], 99), r["n_users"], run_order(r))):
         bound, bks = r.get("bound"), r.get("bks")
         at_most = 100.0 * (bks - bound) / bound if bound and bks is not None else None
         bt.append([r["instance"], group_of.get((r["instance_hash"], r["instance"]), ("", ""))[0], r["n_users"], bks,
