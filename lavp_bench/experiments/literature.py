@@ -279,10 +279,14 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
     new = [r for r in rows if r["status"] == "ok" and (r.get("bks_gap_pct") or 0.0) < -GAP_EPS]
     ex = [r for r in rows if r["solver"] == "exact" and r["status"] != "skipped"]
     proven = [r for r in ex if r["status"] == "ok" and r.get("proven_optimal")]
+    ran = {spec.partition(":")[0] for spec, _ in plan}
     summary = [f"- {len(instances)} instances: " + ", ".join(f"{s} {sum(1 for i in instances if literature_set(i) == s)}"
                                                              for s in SETS if any(literature_set(i) == s for i in instances))
-               + f"; heuristics at {cfg.time_limit:g} s, exact (branch-and-cut, N <= {cfg.exact_max_users}) at "
-               f"{cfg.exact_time_limit:g} s, {cfg.seeds} seed(s) of the stochastic solvers."]
+               + "; " + ", ".join(([f"the time-limited heuristics at {cfg.time_limit:g} s"]
+                                   if ran & {"lns", "pyvrp", "vroom", "ortools"} else [])
+                                  + ([f"exact (DP to N=12, branch-and-cut beyond; N <= {cfg.exact_max_users}) at "
+                                      f"{cfg.exact_time_limit:g} s"] if "exact" in ran else [])
+                                  + [f"{cfg.seeds} seed(s) of the stochastic solvers"]) + "."]
     if ex:
         equal = sum(abs(r.get("bks_gap_pct") or 0.0) <= GAP_EPS for r in proven)
         summary.append(f"- exact proves {len(proven)} of its {len(ex)} runs optimal (N <= {cfg.exact_max_users}); "
@@ -297,7 +301,7 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
         f"{r['instance']} {row_label(r)} {r['distance']:.6g} < {r['bks']:.6g}" for r in new[:10]) if new else "."))
     summary.append("- Suite errors: " + ("; ".join(errors[:10]) if errors else "none (no run and no BKS below a "
                                                                                "proven optimum)."))
-    skipped = [s for s in cfg.solvers if s not in {p[0].partition(':')[0] for p in plan}]
+    skipped = [s for s in cfg.solvers if s not in ran]
     if skipped:
         summary.append(f"- Not installed, not run: {', '.join(skipped)}.")
     text = [bench_header("The literature's PDTSP sets against their best-known solutions", command, meta),
