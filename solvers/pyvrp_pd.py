@@ -136,6 +136,13 @@ class PyVRPSolver(Solver):
     needs_grid = False
     reference = False
     Options = PyVRPOptions
+    # nothing is compiled, but PyVRP itself is imported on the first solve (inside the timed search):
+    # a few iterations on the tiny instance, no time limit, import it before runs are timed
+    warmup = "max_iterations=20,time_limit=0"
+    # no regression_specs: under a time limit its tours depend on the machine, and a max_iterations
+    # budget is not part of the committed baseline (results/baseline)
+    colour = "#882255"
+    # label: the default (``pyvrp:time_limit=30``), as the literature benchmark's tables show it
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
         o = self.options

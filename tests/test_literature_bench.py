@@ -7,7 +7,7 @@ import csv
 from dataclasses import replace
 
 import pytest
-from conftest import run_cli
+from helpers import run_cli
 
 from lavp_bench.experiments.literature import (
     LITERATURE_QUICK,

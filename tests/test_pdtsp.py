@@ -211,11 +211,11 @@ def test_new_best_known_flag_and_bks_gap(tmp_path):
     ex = rows["exact"]
     assert ex["bks"] == inst.best_known.cost and ex["distance"] < ex["bks"]
     assert ex["bks_gap_pct"] == pytest.approx(100 * (ex["distance"] - ex["bks"]) / ex["bks"]) and ex["bks_gap_pct"] < 0
-    assert json.loads(ex["stats"])["new_best_known"] is True and "new best-known solution" in ex["message"]
-    assert check_route(inst, json.loads(ex["walk"])).distance == ex["distance"]  # the new tour is kept
+    assert ex["stats"]["new_best_known"] is True and "new best-known solution" in ex["message"]
+    assert check_route(inst, ex["walk"]).distance == ex["distance"]  # the new tour is kept (decoded by the store)
     df = lb.read_runs(db)
     assert df["bks_gap_pct"].dtype == np.float64 and df["bks_gap_pct"].notna().all()
-    from lavp_bench.reports.tables import summary_by_solver
+    from lavp_bench.reports.markdown import summary_by_solver
 
     with ResultStore(db, create=False) as s:
         md = summary_by_solver(s.rows())

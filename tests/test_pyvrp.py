@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import make_grid, matrix_doc
+from helpers import make_grid, matrix_doc
 
 import lavp_bench as lb
 from lavp_bench.algorithms.paths import shortest_paths

@@ -11,39 +11,28 @@ below one, is a bug of the suite and is reported as such.
 
 from __future__ import annotations
 
-import json
 import math
 import statistics
-import time
 from collections import defaultdict
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.experiments.common import (
-    DEFAULT_LITERATURE,
-    DLACO_SEQUENCING,
-    GAP_EPS,
-    RUNS_CSV_COLUMNS,
-    BenchResult,
-    PlanEntry,
-    bench_meta,
-    plan_order,
-    planned_rows,
-    row_label,
-    run_order,
-    run_plan,
-    solver_time,
-    status_note,
-    write_table_csv,
-)
+from lavp_bench.experiments import driver
+from lavp_bench.experiments.presets import DLACO_SEQUENCING, GAP_EPS, RUNS_CSV_COLUMNS
+from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
 from lavp_bench.model.solver import solver_names
-from lavp_bench.reports.headers import bench_header, machine
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.frame import status_note
+from lavp_bench.reports.headers import bench_header
+from lavp_bench.reports.stats import solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, write_csv, write_table_csv
 from lavp_bench.sets.pdtsp import SETS, literature_set
+from lavp_bench.sets.shipped import DEFAULT_LITERATURE
 
 #: Size classes by nodes (the depot plus two per request), as the literature reports them.
 SIZE_CLASSES = ((0, 101, "<=101"), (102, 200, "102-200"), (201, 493, "201-493"), (494, 1001, "501-1001"))
@@ -135,33 +124,39 @@ def literature_instances(cfg: LiteratureConfig) -> list[Instance]:
     return insts
 
 
+class Literature(driver.Experiment):
+    """``bench literature`` as :class:`LiteratureConfig` says."""
+
+    name = "literature"
+
+    def __init__(self, cfg: LiteratureConfig, command: str) -> None:
+        self.cfg, self.command = cfg, command
+        self.seeds, self.workers = cfg.seeds, cfg.workers
+        # the harness kills runs that ignore their limit
+        self.time_limit = 1.5 * max(cfg.time_limit, cfg.exact_time_limit) + 60.0
+
+    def instances(self) -> list[Instance]:
+        return literature_instances(self.cfg)
+
+    def plan(self, instances: list[Instance]) -> list[PlanEntry]:
+        plan = literature_plan(self.cfg, instances)
+        if not plan:
+            raise LavpError(f"bench literature: none of the solvers {', '.join(self.cfg.solvers)} is installed")
+        return plan
+
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
+        return literature_reports(done.rows, done.plan, self.cfg, done.instances, done.out, done.meta, self.command)
+
+
 def run_literature(out: str | Path, cfg: LiteratureConfig = LITERATURE_FULL, *, db: str | Path | None = None,
-                   progress: bool = True, command: str = "lavp-bench bench literature") -> BenchResult:
+                   progress: bool = True, command: str = "lavp-bench bench literature") -> driver.BenchResult:
     """Run (or resume) the literature benchmark into ``db`` (default ``OUT/literature.db``) and write
     ``literature.md``, ``literature_gaps.csv``, ``literature_times.csv``, ``literature_bounds.csv``,
     ``runs.csv`` and the performance profiles into ``out``."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "literature.db"
-    instances = literature_instances(cfg)
-    plan = literature_plan(cfg, instances)
-    if not plan:
-        raise LavpError(f"bench literature: none of the solvers {', '.join(cfg.solvers)} is installed")
-    result = BenchResult()
-    harness_limit = 1.5 * max(cfg.time_limit, cfg.exact_time_limit) + 60.0  # kills runs that ignore their limit
-    run_plan(plan, db, seeds=cfg.seeds, workers=cfg.workers, time_limit=harness_limit, progress=progress,
-             result=result)
-    if result.interrupted:
-        return result
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    result.written.update(literature_reports(rows, plan, cfg, instances, out, meta, command))
-    return result
+    return driver.run_experiment(Literature(cfg, command), out, db=db, progress=progress)
 
 
-def time_to_target(row: dict[str, Any], target: float) -> float | None:
+def time_to_target(row: Mapping[str, Any], target: float) -> float | None:
     """Seconds until the run's best value came within ``target`` % of the BKS: from its anytime
     trace where it has one (the trace's first point at or below the target), else its solver time
     if its final checked tour is within it; None if it never got there."""
@@ -169,8 +164,7 @@ def time_to_target(row: dict[str, Any], target: float) -> float | None:
     if row["status"] != "ok" or bks is None or row.get("distance") is None:
         return None
     limit = bks * (1.0 + target / 100.0) + 1e-9 * max(1.0, bks)
-    stats = row.get("stats")
-    stats = json.loads(stats) if isinstance(stats, str) else (stats or {})
+    stats = row.get("stats") or {}  # decoded by the store (or read_csv)
     trace = stats.get("trace") if isinstance(stats, dict) else None
     if isinstance(trace, list) and trace:
         for p in trace:
@@ -180,7 +174,7 @@ def time_to_target(row: dict[str, Any], target: float) -> float | None:
     return solver_time(row) if row["distance"] <= limit else None
 
 
-def suite_errors(rows: list[dict[str, Any]]) -> list[str]:
+def suite_errors(rows: Rows) -> list[str]:
     """Lines naming each bug of the suite the rows show: a checked run below a proven optimum, a BKS
     below a proven optimum, a run marked as a suite error when its row was made."""
     out: dict[str, None] = {}  # ordered, without repeats (the BKS check holds for each row of an instance)
@@ -200,25 +194,25 @@ def _fmt(v: float | None, spec: str = ".2f") -> str:
     return "" if v is None else format(v, spec)
 
 
-def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureConfig, instances: list[Instance],
-                       out: Path, meta: dict, command: str) -> dict[str, Path]:
+def literature_reports(rows: Rows, plan: Sequence[PlanEntry], cfg: LiteratureConfig, instances: list[Instance],
+                       out: Path, meta: dict[str, Any], command: str) -> dict[str, Path]:
     """The literature benchmark's tables, figures and markdown from its rows."""
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     labels = sorted({row_label(r) for r in rows}, key=lambda s: (order.get(s, 99), s))
     inst_of = {(i.content_hash, i.name): i for i in instances}
     group_of = {k: (literature_set(i), size_class(i)) for k, i in inst_of.items()}
     groups = sorted(set(group_of.values()), key=lambda g: (SETS.index(g[0]) if g[0] in SETS else 99,
                                                            [c[2] for c in SIZE_CLASSES].index(g[1])
                                                            if g[1] in [c[2] for c in SIZE_CLASSES] else 99))
-    count = defaultdict(int)
+    count: dict[tuple[str, str], int] = defaultdict(int)
     for g in group_of.values():
         count[g] += 1
-    by: dict[tuple[tuple[str, str], str], list[dict]] = defaultdict(list)
+    by: dict[tuple[tuple[str, str], str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
-        g = group_of.get((r["instance_hash"], r["instance"]))
-        if g is not None:
-            by[(g, row_label(r))].append(r)
+        grp = group_of.get((r["instance_hash"], r["instance"]))
+        if grp is not None:
+            by[(grp, row_label(r))].append(r)
 
     # gap to the BKS by set and size class
     gh = ["set", "nodes", "instances", "solver", "runs", "ok", "mean gap %", "max gap %", "at BKS", "new BKS",
@@ -250,14 +244,14 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
     bt: list[list[Any]] = []
     set_index = {s: k for k, s in enumerate(SETS)}
     for r in sorted((r for r in rows if r["solver"] == "exact"), key=lambda r: (
-            set_index.get(group_of.get((r["instance_hash"], r["instance"]), ("",))[0], 99), r["n_users"], run_order(r))):
+            set_index.get(group_of.get((r["instance_hash"], r["instance"]), ("",))[0], 99), r["n_users"], driver.run_order(r))):
         bound, bks = r.get("bound"), r.get("bks")
         at_most = 100.0 * (bks - bound) / bound if bound and bks is not None else None
         bt.append([r["instance"], group_of.get((r["instance_hash"], r["instance"]), ("", ""))[0], r["n_users"], bks,
                    r["status"], r.get("distance"), bound, bool(r.get("proven_optimal")), _fmt(at_most, ".3f"),
                    _fmt(solver_time(r) if r["status"] == "ok" else r.get("wall_s"), ".3g")])
     written["literature_bounds.csv"] = write_table_csv(out / "literature_bounds.csv", bh, bt)
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
 
     # figures: performance profiles on distance and time (reports/figures)
     from lavp_bench.reports.figures import performance_profile_figure
@@ -267,11 +261,12 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
     # a profile counts only instances every solver attempted: exact is skipped above its N, so the
     # heuristics get a second profile over every instance
     heuristics = [r for r in rows if r["solver"] != "exact"]
-    for metric, name, rs in (("distance", "literature_profile_distance.png", rows),
-                             ("time_s", "literature_profile_time.png", rows),
-                             ("distance", "literature_profile_distance_heuristics.png", heuristics)):
-        fig = performance_profile_figure(rs, metric, kind="matrix", styles=styles)
-        if fig is not None and (rs is rows or len(heuristics) < len(rows)):
+    profiles: list[tuple[str, str, Rows]] = [("distance", "literature_profile_distance.png", rows),
+                                             ("time_s", "literature_profile_time.png", rows),
+                                             ("distance", "literature_profile_distance_heuristics.png", heuristics)]
+    for metric, name, subset in profiles:
+        fig = performance_profile_figure(subset, metric, kind="matrix", styles=styles)
+        if fig is not None and (subset is rows or len(heuristics) < len(rows)):
             written[name] = save(fig, out / name)
 
     # summary
@@ -324,11 +319,9 @@ def literature_reports(rows: list[dict], plan: list[PlanEntry], cfg: LiteratureC
                     + ("\n\nThe heuristics alone, on every instance:\n\n"
                        "![distance, heuristics](literature_profile_distance_heuristics.png)"
                        if "literature_profile_distance_heuristics.png" in written else ""))
-    md = out / "literature.md"
-    md.write_text("\n\n".join(text) + "\n")
-    written["literature.md"] = md
-    (out / "literature_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["literature_meta.json"] = out / "literature_meta.json"
+    written.update(driver.write_markdown(out, "literature", text))
+    written.update(driver.write_meta(out, "literature", meta, cfg))
+    md = written["literature.md"]
     if errors:
         raise LavpError(f"bench literature: {len(errors)} suite error(s), see {md}: {errors[0]}")
     return written

@@ -44,48 +44,36 @@ import json
 import statistics
 import time
 from collections import defaultdict
-from collections.abc import Iterable
-from dataclasses import asdict, dataclass
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lavp_bench.algorithms.sequencing import DEFAULT_MAX_USERS, dp_memory_bytes
-from lavp_bench.experiments.common import (
-    DEFAULT_MAP,
-    DEFAULT_SIZE_MAP,
+from lavp_bench.experiments import driver
+from lavp_bench.experiments.presets import (
     DLACO_BIG_MAP,
     DLACO_OCTILE_BIG_MAP,
     DLACO_SEQUENCING,
     FAMILIES,
     GAP_EPS,
     RUNS_CSV_COLUMNS,
-    BenchResult,
-    PlanEntry,
-    bench_meta,
-    crop_center,
-    draw_set,
     exact_spec,
-    first_message,
-    group_table,
-    mean_series,
-    plan_order,
-    planned_rows,
-    row_label,
-    run_order,
-    run_plan,
-    solver_time,
-    status_note,
-    write_table_csv,
 )
+from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, read_movingai
 from lavp_bench.model.solver import parse_spec
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.frame import first_message, grouped_table, mean_series, status_note
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot, pyplot
-from lavp_bench.reports.stats import fmt_bytes, fmt_s, growth_exponent, mean, per_step_factor
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.stats import fmt_bytes, fmt_s, growth_exponent, mean, per_step_factor, solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, write_csv, write_table_csv
+from lavp_bench.sets.generate import crop_center, draw_set
+from lavp_bench.sets.shipped import DEFAULT_MAP, DEFAULT_SIZE_MAP
 
 
 @dataclass(frozen=True)
@@ -255,51 +243,60 @@ def _dp_memory(users: list[Instance], cfg: ScaleConfig, path: Path) -> dict[int,
     return {n: done[n] for n in firsts if n in done}
 
 
+class Scale(driver.Experiment):
+    """``bench scale`` as :class:`ScaleConfig` says."""
+
+    name = "scale"
+
+    def __init__(self, cfg: ScaleConfig, command: str) -> None:
+        self.cfg, self.command = cfg, command
+        self.workers, self.time_limit = cfg.workers, cfg.time_limit
+
+    def instances(self) -> tuple[list[Instance], list[Instance]]:
+        return users_instances(self.cfg), size_instances(self.cfg)
+
+    def plan(self, instances: tuple[list[Instance], list[Instance]]) -> list[PlanEntry]:
+        plan = scale_plan(self.cfg, *instances)
+        if not plan:
+            raise LavpError("nothing to run: no solver family of --solvers applies to the asked sweeps")
+        return plan
+
+    def after_runs(self, instances: tuple[list[Instance], list[Instance]], out: Path) -> dict[int, dict]:
+        cfg = self.cfg
+        return _dp_memory(instances[0], cfg, out / "dp_memory.json") if cfg.dp_probe and "exact" in cfg.solvers else {}
+
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
+        return _scale_reports(done.rows, done.plan, self.cfg, done.extra, done.out, done.meta, self.command)
+
+
 def run_scale(out: str | Path, cfg: ScaleConfig = SCALE_FULL, *, db: str | Path | None = None, progress: bool = True,
-              command: str = "lavp-bench bench scale") -> BenchResult:
+              command: str = "lavp-bench bench scale") -> driver.BenchResult:
     """Run (or resume) ``bench scale`` into ``db`` (default ``OUT/scale.db``) and write its tables
     and plots into ``out``: ``scale.md``, ``users.csv``, ``sizes.csv``, ``dp.csv``, ``ortools.csv``,
     ``growth.csv``, ``runs.csv`` and ``*.png``."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "scale.db"
-    users, sizes = users_instances(cfg), size_instances(cfg)
-    plan = scale_plan(cfg, users, sizes)
-    if not plan:
-        raise LavpError("nothing to run: no solver family of --solvers applies to the asked sweeps")
-    result = BenchResult()
-    run_plan(plan, db, seeds=1, workers=cfg.workers, time_limit=cfg.time_limit, progress=progress, result=result)
-    if result.interrupted:
-        return result
-    dp_mem = _dp_memory(users, cfg, out / "dp_memory.json") if cfg.dp_probe and "exact" in cfg.solvers else {}
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    result.written.update(_scale_reports(rows, plan, cfg, dp_mem, out, meta, command))
-    return result
+    return driver.run_experiment(Scale(cfg, command), out, db=db, progress=progress)
 
 
-def _is_users(r: dict[str, Any]) -> bool:
+def _is_users(r: Mapping[str, Any]) -> bool:
     return r["instance"].startswith("users-")
 
 
-def _side(r: dict[str, Any]) -> int:
+def _side(r: Mapping[str, Any]) -> int:
     return int(r["grid"].split("x")[0])
 
 
-def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp_mem: dict[int, dict],
+def _scale_reports(rows: Rows, plan: list[PlanEntry], cfg: ScaleConfig, dp_mem: dict[int, dict],
                    out: Path, meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     urows = [r for r in rows if _is_users(r)]
     srows = [r for r in rows if not _is_users(r)]
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     parts = [bench_header("Cost growth: wall time and gap as users and the map grow", command, meta), _scale_setup(cfg)]
 
     # --- users
     if urows:
-        h, t = group_table(urows, lambda r: r["n_users"], "N", order)
+        h, t = grouped_table(urows, lambda r: r["n_users"], "N", order)
         written["users.csv"] = write_table_csv(out / "users.csv", h, t)
         parts.append(f"## Users sweep (whole {Path(cfg.map_path).stem} map, {urows[0]['grid']})\n\n"
                      + markdown_table(h, t))
@@ -324,7 +321,7 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
             written["gap_vs_users.png"] = p
     # --- sizes
     if srows:
-        h, t = group_table(srows, _side, "side", order)
+        h, t = grouped_table(srows, _side, "side", order)
         written["sizes.csv"] = write_table_csv(out / "sizes.csv", h, t)
         parts.append(f"## Map-size sweep (centred crops of {Path(cfg.size_map_path).stem}, N={cfg.size_users})\n\n"
                      "Grid solvers' gaps are against the grid optimum (exact DP); OMPL's against the continuous "
@@ -348,15 +345,12 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
                      "log(side) (map sweep): time ~ N^k. OR-Tools and OMPL are left out: OR-Tools searches until its "
                      "time limit, OMPL spends its time per pair on every pair without a straight line (see above). "
                      "The DP grows exponentially, see its per-user factor above.\n\n" + markdown_table(gh, gt))
-    md = out / "scale.md"
-    md.write_text("\n\n".join(parts) + "\n")
-    written["scale.md"] = md
-    (out / "scale_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["scale_meta.json"] = out / "scale_meta.json"
+    written.update(driver.write_markdown(out, "scale", parts))
+    written.update(driver.write_meta(out, "scale", meta, cfg))
     return written
 
 
-def _same_distance(rows: list[dict], spec_a: str, spec_b: str) -> tuple[int, int] | None:
+def _same_distance(rows: Rows, spec_a: str, spec_b: str) -> tuple[int, int] | None:
     """On how many instances two solver specs' ok runs (seed 0) have the same checked distance."""
     a, b = parse_spec(spec_a), parse_spec(spec_b)
     da = {(r["instance_hash"], r["instance"]): r["distance"] for r in rows
@@ -369,18 +363,17 @@ def _same_distance(rows: list[dict], spec_a: str, spec_b: str) -> tuple[int, int
     return sum(abs(da[k] - db[k]) <= 1e-9 * max(1.0, db[k]) for k in both), len(both)
 
 
-def _ompl_note(srows: list[dict]) -> str:
+def _ompl_note(srows: list[Mapping[str, Any]]) -> str:
     """Where OMPL planned, how many pairs were straight segments, and why its time is what it is."""
     runs = [r for r in srows if r["solver"] == "ompl"]
     if not runs:
         return ""
-    by: dict[int, list[dict]] = defaultdict(list)
+    by: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
     for r in runs:
         by[_side(r)].append(r)
     parts = []
     for side in sorted(by):
-        stats = [json.loads(r["stats"]) if isinstance(r.get("stats"), str) else (r.get("stats") or {})
-                 for r in by[side]]
+        stats = [r.get("stats") or {} for r in by[side]]
         direct = sum(s.get("n_direct", 0) for s in stats)
         pairs = sum(s.get("n_pairs", 0) for s in stats)
         ok = sum(r["status"] == "ok" for r in by[side])
@@ -417,12 +410,12 @@ def _scale_setup(cfg: ScaleConfig) -> str:
     return "## Setup\n\n" + "\n".join(f"- {n}" for n in notes)
 
 
-def _dp_section(urows: list[dict], cfg: ScaleConfig, dp_mem: dict[int, dict], out: Path, parts: list[str]) -> dict:
+def _dp_section(urows: list[Mapping[str, Any]], cfg: ScaleConfig, dp_mem: dict[int, dict], out: Path, parts: list[str]) -> dict:
     written: dict[str, Path] = {}
     exact = [r for r in urows if r["solver"] == "exact"]
     if not exact:
         return written
-    by_n: dict[int, list[dict]] = defaultdict(list)
+    by_n: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
     for r in exact:
         by_n[r["n_users"]].append(r)
     header = ["N", "states 3^N", "status", "DP time s (mean)", "DP time s (max)", "path layer s", "probe DP s",
@@ -496,13 +489,13 @@ def _dp_section(urows: list[dict], cfg: ScaleConfig, dp_mem: dict[int, dict], ou
     return written
 
 
-def _ortools_section(urows: list[dict], cfg: ScaleConfig, out: Path, parts: list[str]) -> dict:
+def _ortools_section(urows: list[Mapping[str, Any]], cfg: ScaleConfig, out: Path, parts: list[str]) -> dict:
     written: dict[str, Path] = {}
     orows = [r for r in urows if r["solver"] == "ortools"]
     if not orows:
         return written
     labels = sorted({row_label(r) for r in orows}, key=lambda s: (("cpsat" in s), float(s.split()[2])))
-    by: dict[tuple[int, str], list[dict]] = defaultdict(list)
+    by: dict[tuple[int, str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in orows:
         by[(r["n_users"], row_label(r))].append(r)
     ns = sorted({r["n_users"] for r in orows})
@@ -576,7 +569,7 @@ def _ortools_section(urows: list[dict], cfg: ScaleConfig, out: Path, parts: list
     return written
 
 
-def _growth_table(urows: list[dict], srows: list[dict], order: dict[str, int]) -> tuple[list[str], list[list[Any]]]:
+def _growth_table(urows: list[Mapping[str, Any]], srows: list[Mapping[str, Any]], order: dict[str, int]) -> tuple[list[str], list[list[Any]]]:
     header = ["solver", "sweep", "points", "range", "k (time ~ x^k)", "time at smallest s", "time at largest s"]
     table = []
     for name, rows, xkey, lo in (("users", urows, lambda r: r["n_users"], 2), ("sizes", srows, _side, 1)):

@@ -12,8 +12,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.harness.record import Rows
 from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
-from lavp_bench.reports.frame import per_instance_frame, runs_frame, summary_frame, table2_frame
+from lavp_bench.reports.frame import (
+    BKS_GAP_COLUMN,
+    per_instance_frame,
+    runs_frame,
+    summary_columns,
+    summary_frame,
+    table2_frame,
+)
 from lavp_bench.reports.headers import commit_label
 from lavp_bench.reports.plots import FIG7_ERROR_BARS, distance_vs_users_figure
 from lavp_bench.reports.style import solver_styles, svg_text
@@ -103,7 +111,7 @@ def _figure(fig_id: str, fig, caption: str) -> str:
     return (f'<figure id="{fig_id}">{svg_text(fig)}<figcaption>{html.escape(caption)}</figcaption></figure>')
 
 
-def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report", source: str | None = None) -> str:
+def html_report(rows: Rows, *, title: str = "lavp-bench report", source: str | None = None) -> str:
     """The report page as a string (see the module docstring)."""
     df = runs_frame(rows)
     styles = solver_styles(df["label"].unique()) if len(df) else {}
@@ -128,8 +136,10 @@ def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report",
         summ = summary_frame(df)
         parts.append('<h2 id="summary">Per solver and number of users</h2>')
         for kind in kinds:
-            parts.append(_frame_table(summ[summ["kind"] == kind].drop(columns="kind"), f"tbl-summary-{kind}",
-                                      DISTANCE_KIND_NOTE.get(kind, kind), {"mean gap %": 2, "max gap %": 2}))
+            cols = summary_columns(df[df["distance_kind"].fillna("grid") == kind])
+            parts.append(_frame_table(summ[summ["kind"] == kind][list(cols)], f"tbl-summary-{kind}",
+                                      DISTANCE_KIND_NOTE.get(kind, kind),
+                                      {"mean gap %": 2, "max gap %": 2, BKS_GAP_COLUMN: 2}))
         parts.append('<h2 id="table2">Table II shape: per instance, each solver\'s mean distance and time</h2>')
         for kind in kinds:
             parts.append(_frame_table(table2_frame(df, kind), f"tbl-table2-{kind}",
@@ -169,7 +179,7 @@ def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report",
             + f"\n<script>{_JS}</script>\n</body></html>\n")
 
 
-def write_html(rows: list[dict[str, Any]], path: str | Path, *, title: str = "lavp-bench report",
+def write_html(rows: Rows, path: str | Path, *, title: str = "lavp-bench report",
                source: str | None = None) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
