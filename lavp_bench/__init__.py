@@ -26,13 +26,14 @@ from lavp_bench.model.errors import (
     StoreError,
 )
 from lavp_bench.model.instance import (
+    BestKnown,
     Instance,
     User,
     load_instance,
     load_instances,
     parse_instance,
 )
-from lavp_bench.model.route import RouteCheck, check_route
+from lavp_bench.model.route import RouteCheck, check_best_known, check_route
 from lavp_bench.model.solver import (
     Solver,
     SolverOutput,
@@ -44,9 +45,11 @@ from lavp_bench.model.solver import (
 from lavp_bench.reports.build import build_reports
 from lavp_bench.reports.frame import read_runs
 from lavp_bench.sets.generate import generate_set
+from lavp_bench.sets.pdtsp import read_pdtsp
 
 __all__ = [
-    "Instance", "InstanceError", "LavpError", "ResultStore", "RouteCheck", "RunRecord", "RunResult", "Solver", "SolverOutput",
+    "BestKnown", "Instance", "InstanceError", "LavpError", "ResultStore", "RouteCheck", "RunRecord", "RunResult", "Solver",
+    "SolverOutput", "check_best_known", "read_pdtsp",
     "SolverSpec", "SolverSpecError", "StoreError", "SweepSummary", "User", "build_reports", "check_route",
     "generate_set", "get_solver_class", "load_instance", "load_instances", "parse_instance", "parse_spec",
     "read_runs", "run_sweep", "solve", "solver_names",

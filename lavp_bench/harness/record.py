@@ -62,6 +62,8 @@ class RunRecord(TypedDict, total=False):
     commit: Annotated[str | None, STORED, REPORT]
     host: Annotated[str | None, STORED, REPORT]
     created_at: Annotated[str, STORED, REPORT]  # ISO 8601, UTC
+    bks: Annotated[float | None, DERIVED, REPORT]  # the instance's published best-known cost (its ``best_known``)
+    bks_gap_pct: Annotated[float | None, DERIVED, REPORT]  # gap to it; negative: a new best-known solution
     run_key: Annotated[str, STORED]  # unique per (instance, solver, params, seed): what a resumed sweep skips
 
 

@@ -28,7 +28,7 @@ from lavp_bench.reports.tables import row_label, solver_label
 
 _INTS = ("n_users", "seed")
 _FLOATS = ("distance", "claimed_distance", "optimum", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s", "wall_s",
-           "wait_mean", "wait_max", "ride_mean", "ride_max")
+           "wait_mean", "wait_max", "ride_mean", "ride_max", "bks", "bks_gap_pct")
 _BOOLS = ("proven_optimal", "is_reference")
 _JSON = ("stats", "versions")
 #: Columns of :func:`read_runs`, before the ``stats.*`` ones.
@@ -131,6 +131,15 @@ def _kind(df):
 #: The per-solver-and-N summary's columns, as every report shows them (markdown and HTML).
 SUMMARY_COLUMNS = ("solver", "N", "runs", "ok", "not ok", "mean distance", "mean gap %", "max gap %", "gap vs",
                    "mean prep s", "mean solve s", "mean time s", "mean wall s")
+#: The summary's column for runs on instances with a published best-known solution (the literature's sets).
+BKS_GAP_COLUMN = "mean gap to BKS %"
+
+
+def summary_columns(df: Any) -> tuple[str, ...]:
+    """The summary columns a report shows for the runs ``df`` (a :func:`runs_frame`):
+    :data:`SUMMARY_COLUMNS`, plus :data:`BKS_GAP_COLUMN` where some of its instances have a best-known solution."""
+    with_bks = "bks" in df.columns and bool(df["bks"].notna().any())
+    return (*SUMMARY_COLUMNS, BKS_GAP_COLUMN) if with_bks else SUMMARY_COLUMNS
 
 
 def status_counts(statuses: Any) -> str:
@@ -184,7 +193,8 @@ def summary_frame(df, by: Sequence[str] = ("kind", "label", "n_users")):
     """The one summary of runs, grouped ``by`` columns of ``df`` (``kind`` is the distance kind): runs,
     ok runs, failures by status (``not ok``), mean distance, mean and max gap over ok runs, the
     reference kind (``gap vs``), mean prep, solve and solver time and the max solver time over ok runs,
-    mean wall time over all runs (a missing one counts 0) and the first failure's message (``note``).
+    mean wall time over all runs (a missing one counts 0), the first failure's message (``note``) and
+    the mean gap to the instances' best-known solutions over ok runs that have one (``mean gap to BKS %``).
     ``label`` shows as ``solver`` and ``n_users`` as ``N``; every report selects its columns from it."""
     pd = _pd()
     df = df.assign(kind=_kind(df), ok=df["status"] == "ok")
@@ -201,6 +211,7 @@ def summary_frame(df, by: Sequence[str] = ("kind", "label", "n_users")):
         "mean time s": gok["time_s"].agg(_fmean), "max time s": gok["time_s"].max()}))
     out["mean wall s"] = g["wall_s"].agg(lambda s: _fmean(s.fillna(0.0)))
     out["note"] = g[["status", "message"]].apply(_first_message)
+    out[BKS_GAP_COLUMN] = gok["bks_gap_pct"].agg(_fmean) if "bks_gap_pct" in df.columns else math.nan
     out["gap vs"] = out["gap vs"].fillna("")
     return out.reset_index().rename(columns={"label": "solver", "n_users": "N"})
 

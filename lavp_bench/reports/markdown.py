@@ -8,13 +8,13 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from lavp_bench.reports.frame import SUMMARY_COLUMNS, runs_frame, summary_frame, table2_frame
+from lavp_bench.reports.frame import BKS_GAP_COLUMN, runs_frame, summary_columns, summary_frame, table2_frame
 from lavp_bench.reports.stats import fmt, fmt_time
 from lavp_bench.reports.tables import DISTANCE_KIND_NOTE, markdown_table, solver_label
 
 #: Decimals of the summary's number columns (counts are whole numbers).
 SUMMARY_DIGITS = {"mean gap %": 2, "max gap %": 2, "mean distance": 3, "mean prep s": 3, "mean solve s": 3,
-                  "mean time s": 3, "mean wall s": 3}
+                  "mean time s": 3, "mean wall s": 3, BKS_GAP_COLUMN: 2}
 
 
 def _value(v: Any) -> Any:
@@ -41,15 +41,19 @@ def frame_rows(df: Any, columns: Sequence[str], digits: Mapping[str, int]) -> li
 
 
 def summary_by_solver(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Per distance kind, solver and N: :data:`~lavp_bench.reports.frame.SUMMARY_COLUMNS` (Fig. 7's numbers)."""
+    """Per distance kind, solver and N: :func:`~lavp_bench.reports.frame.summary_columns` (Fig. 7's numbers;
+    the gap to the best-known solutions where the kind's instances have one)."""
     df = runs_frame(rows)
     if not len(df):
         return ""
     summ = summary_frame(df)
-    return "\n\n".join(
-        f"### Per solver and number of users ({DISTANCE_KIND_NOTE.get(kind, kind)})\n\n"
-        + markdown_table(SUMMARY_COLUMNS, frame_rows(summ[summ["kind"] == kind], SUMMARY_COLUMNS, SUMMARY_DIGITS))
-        for kind in sorted(summ["kind"].unique()))
+    kinds = df["distance_kind"].fillna("grid")
+    parts = []
+    for kind in sorted(summ["kind"].unique()):
+        cols = summary_columns(df[kinds == kind])
+        parts.append(f"### Per solver and number of users ({DISTANCE_KIND_NOTE.get(kind, kind)})\n\n"
+                     + markdown_table(cols, frame_rows(summ[summ["kind"] == kind], cols, SUMMARY_DIGITS)))
+    return "\n\n".join(parts)
 
 
 def per_instance_table(rows: Sequence[Mapping[str, Any]]) -> str:
