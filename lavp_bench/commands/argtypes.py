@@ -8,17 +8,23 @@ import argparse
 import math
 from collections.abc import Callable
 
+from lavp_bench.model.limits import MAX_DPI, MAX_SEEDS, MAX_TIME_LIMIT_S
 
-def integer(minimum: int) -> Callable[[str], int]:
-    """An integer ``>= minimum``."""
+
+def integer(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """An integer ``>= minimum`` (and ``<= maximum``)."""
 
     def parse(text: str) -> int:
         try:
+            if len(text) > 40:  # int() of a 100,000-digit string is slow and means nothing here
+                raise ValueError
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be at most {maximum:,}, got {value:,}")
         return value
 
     parse.__name__ = f"integer >= {minimum}"
@@ -33,7 +39,7 @@ def number(minimum: float = 0.0, *, exclusive: bool = True, maximum: float | Non
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {text[:40]!r}") from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
         if value < minimum or (exclusive and value == minimum):
@@ -50,3 +56,9 @@ def number(minimum: float = 0.0, *, exclusive: bool = True, maximum: float | Non
 positive_int = integer(1)
 non_negative_int = integer(0)
 positive_number = number(0.0)
+#: ``--dpi``: a figure's resolution (the pixel count of a whole figure is capped too: style.save).
+dpi = integer(1, MAX_DPI)
+#: ``--seeds``: seeds 0..K-1 per stochastic solver.
+seed_count = integer(1, MAX_SEEDS)
+#: ``--time-limit``: seconds per run.
+time_limit = number(0.0, maximum=MAX_TIME_LIMIT_S)

@@ -9,6 +9,7 @@ from lavp_bench.commands.argtypes import positive_number
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
 from lavp_bench.harness.tasks import STATUSES
 from lavp_bench.model.errors import LavpError
+from lavp_bench.model.outputs import check_paths, db_files, write_text
 from lavp_bench.reports.regression import compare, parse_tolerances, run_identity
 from lavp_bench.reports.tables import read_csv, write_csv
 
@@ -41,6 +42,8 @@ def add_parser(sub) -> None:
 
 def main(args) -> int:
     tolerances = parse_tolerances(args.tolerance)
+    check_paths({"--baseline": args.baseline if args.update_baseline else None, "--markdown": args.markdown},
+                {"DB": db_files(args.db), **({} if args.update_baseline else {"--baseline": args.baseline})})
     with ResultStore(args.db, create=False) as store:
         rows = store.rows()
     baseline = Path(args.baseline)
@@ -55,8 +58,7 @@ def main(args) -> int:
     result = compare(rows, base_rows, tolerances, strict=args.strict, max_slowdown=args.max_slowdown)
     text = result.markdown()
     if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(text)
+        write_text(args.markdown, text, what="markdown report")
     print(result.summary() if args.quiet else text, end="\n" if args.quiet else "")
     return result.exit_code
 
@@ -86,12 +88,13 @@ def update_baseline(rows: list[dict], path: Path, tolerances) -> int:
     """Write ``rows`` as the new baseline, sorted by run identity (small diffs in review)."""
     if not rows:  # an empty baseline would pass every later sweep
         raise LavpError("the db has no runs: refusing to write an empty baseline")
-    if path.exists():
+    if path.exists() or path.is_symlink():
         try:
-            old = compare(rows, read_baseline(path), tolerances, strict=True)
-            print(f"replacing {path}: {old.summary().split(': ', 1)[1]}")
-        except LavpError as e:
-            print(f"replacing unreadable {path}: {e}", file=sys.stderr)
+            old_rows = read_baseline(path)
+        except LavpError as e:  # never replace what is not a baseline this command wrote (a db, say)
+            raise LavpError(f"{e}; refusing to replace it with a baseline (remove it first if it is unwanted)") from None
+        old = compare(rows, old_rows, tolerances, strict=True)
+        print(f"replacing {path}: {old.summary().split(': ', 1)[1]}")
     failed = sorted({r["status"] for r in rows if r["status"] in ("error", "timeout", "invalid")})
     if failed:
         print(f"warning: the new baseline has {', '.join(failed)} runs; check them before committing", file=sys.stderr)

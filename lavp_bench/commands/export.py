@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from lavp_bench.harness.store import ResultStore
+from lavp_bench.model.outputs import check_paths, db_files
 
 
 def add_parser(sub) -> None:
@@ -16,6 +17,7 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
+    check_paths({"OUT": args.out}, {"DB": db_files(args.db)})
     with ResultStore(args.db, create=False) as store:
         n = len(store.run_statuses())
         store.export(args.out)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from lavp_bench.commands.argtypes import non_negative_int, number, positive_int
+from lavp_bench.commands.argtypes import integer, non_negative_int, number
 from lavp_bench.model.errors import LavpError
+from lavp_bench.model.limits import MAX_DRAWN_INSTANCES
+from lavp_bench.model.outputs import confined_name
 from lavp_bench.sets.generate import generate_set, parse_range, write_set
 
 
@@ -13,7 +15,7 @@ def add_parser(sub) -> None:
                                    "largest connected component.")
     p.add_argument("--size", default="20x20", help="grid size XxY (ignored with --map; default 20x20)")
     p.add_argument("--users", default="3", help="user counts: 3, 1-5 or 5,10,20 (default 3)")
-    p.add_argument("--count", type=positive_int, default=10, help="instances per user count (default 10)")
+    p.add_argument("--count", type=integer(1, MAX_DRAWN_INSTANCES), default=10, help="instances per user count (default 10)")
     p.add_argument("--obstacles", type=number(0.0, exclusive=False, maximum=1.0, maximum_exclusive=True), default=0.15, help="obstacle density of random grids (default 0.15)")
     p.add_argument("--map", metavar="FILE.map", help="draw spots on this Moving AI map")
     p.add_argument("--no-corner-cutting", action="store_true", help="corner_cutting false (Moving AI convention)")
@@ -24,6 +26,8 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
+    if args.prefix is not None:
+        confined_name(args.prefix, what="--prefix")  # instance files must stay inside --out
     try:
         size = tuple(int(v) for v in args.size.lower().split("x"))
         users = parse_range(args.users)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from lavp_bench.commands.argtypes import dpi
 from lavp_bench.harness.store import ResultStore
+from lavp_bench.model.outputs import check_paths, db_files
 from lavp_bench.reports.build import build_reports
 from lavp_bench.reports.style import FORMATS
 from lavp_bench.reports.tables import markdown_report
@@ -20,7 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument("--plots", metavar="DIR", help="folder for the figures: fig7 (distance vs number of users), "
                    "profile_distance / profile_time (performance profiles), gap_vs_time, anytime (where runs have traces)")
     p.add_argument("--format", choices=FORMATS, default="png", help="figure format for --plots (default png)")
-    p.add_argument("--dpi", type=int, default=None, help="resolution of PNG figures (default 200)")
+    p.add_argument("--dpi", type=dpi, default=None, help="resolution of PNG figures (default 200)")
     p.set_defaults(func=main)
 
 
@@ -29,6 +31,8 @@ def main(args) -> int:
         with ResultStore(args.db, create=False) as store:
             print(markdown_report(store.rows()), end="")
         return 0
+    check_paths({"--csv": args.csv, "--parquet": args.parquet, "--markdown": args.markdown, "--html": args.html},
+                {"DB": db_files(args.db)})
     for kind, path in build_reports(args.db, csv_path=args.csv, markdown_path=args.markdown, plots_dir=args.plots,
                                     parquet_path=args.parquet, html_path=args.html, fmt=args.format,
                                     dpi=args.dpi).items():

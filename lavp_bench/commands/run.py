@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import sys
 
-from lavp_bench.commands.argtypes import non_negative_int, positive_int, positive_number
+from lavp_bench.commands.argtypes import non_negative_int, positive_number, seed_count, time_limit
 from lavp_bench.harness import load_solver_modules, make_executor, run_sweep
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import load_instances
+from lavp_bench.model.outputs import check_paths, db_files
 from lavp_bench.model.solver import parse_spec
 
 
@@ -20,8 +21,8 @@ def add_parser(sub) -> None:
                    "workers and db (paths relative to it; flags given here win); stored in the db's meta table")
     p.add_argument("--solver", "-s", action="append", metavar="SPEC",
                    help="solver spec name[:key=value,...] (repeatable; see `lavp-bench solvers`)")
-    p.add_argument("--seeds", type=positive_int, default=None, metavar="K", help="seeds 0..K-1 per stochastic solver (default 1)")
-    p.add_argument("--time-limit", type=positive_number, default=None, metavar="S", help="per-run wall limit in seconds; "
+    p.add_argument("--seeds", type=seed_count, default=None, metavar="K", help="seeds 0..K-1 per stochastic solver (default 1)")
+    p.add_argument("--time-limit", type=time_limit, default=None, metavar="S", help="per-run wall limit in seconds; "
                    "a run past it is killed and recorded as timeout")
     p.add_argument("--memory-limit", type=positive_number, default=None, metavar="MIB", help="per-run resident memory limit "
                    "in MiB (the worker process, interpreter included); a run past it is killed and recorded as memout")
@@ -78,6 +79,10 @@ def main(args) -> int:
         import_ray()  # before loading anything: say how to install Ray if it is missing
     load_solver_modules()
     specs = [parse_spec(s) for s in args.solver]
+    check_paths({"--db": args.db, "--db's -wal": db_files(args.db)[1], "--db's -shm": db_files(args.db)[2],
+                 **{f"{s.name}:out=": v for s in specs for k, v in s.params if k == "out"}},
+                {"PATH": list(args.paths), "--config": args.config,
+                 **{f"{s.name}:model=": v for s in specs for k, v in s.params if k == "model"}})
     instances = load_instances(args.paths)
     executor = make_executor(args.executor, workers=args.workers, retries=args.retries,
                              memory_limit=args.memory_limit, address=args.address)

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
-from lavp_bench.commands.argtypes import non_negative_int, positive_int
+from lavp_bench.commands.argtypes import dpi, non_negative_int
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import load_instance
+from lavp_bench.model.outputs import check_paths, check_target, db_files, printable
 from lavp_bench.reports.draw import draw_instance
+from lavp_bench.reports.style import FORMATS
 from lavp_bench.reports.tables import solver_label
 
 
@@ -21,11 +24,29 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=non_negative_int, help="seed of the run to draw (default: each solver's shortest ok run; "
                    "the legend and the output name the seed drawn)")
     p.add_argument("--out", required=True, metavar="FILE.png", help="picture file (.png, .svg or .pdf)")
-    p.add_argument("--dpi", type=positive_int, default=None, help="resolution of a PNG (default 200)")
+    p.add_argument("--dpi", type=dpi, default=None, help="resolution of a PNG (default 200)")
     p.set_defaults(func=main)
 
 
+def _walk(row: dict, db: str) -> list:
+    """The stored walk of ``row``: a list of ``[x, y]`` cells, else one error naming the db and run."""
+    try:
+        walk = json.loads(row["walk"] or "null")
+    except (ValueError, RecursionError):
+        walk = None
+    if not (isinstance(walk, list) and all(isinstance(c, list) and len(c) == 2 and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in c) for c in walk)):
+        raise LavpError(f"{printable(db)}: the walk of run {printable(row['run_key'], limit=80)} is damaged "
+                        "(not a list of [x, y] cells): the db was edited or damaged")
+    return walk
+
+
 def main(args) -> int:
+    suffix = Path(args.out).suffix.lstrip(".")
+    if suffix not in FORMATS:  # `--out r.txt` used to write r.png; `--out /dev/full` /dev/full.png
+        raise LavpError(f"--out {printable(args.out)}: a picture file ends in {', '.join('.' + f for f in FORMATS)}")
+    check_target(args.out, what="picture")
+    check_paths({"--out": args.out}, {"INSTANCE": args.instance, **({"--db": db_files(args.db)} if args.db else {})})
     inst = load_instance(args.instance)
     if not inst.is_grid:
         raise LavpError(f"{args.instance}: a cost-matrix instance has no map to draw")
@@ -43,8 +64,8 @@ def main(args) -> int:
             how = f"seed {best['seed']}" if args.seed is not None or len(mine) == 1 else \
                 f"seed {best['seed']}, shortest of {len(mine)} ok runs"
             label = f"{solver_label(best)} ({best['distance']:.3f}, {how})"
-            routes[label] = json.loads(best["walk"])
+            routes[label] = _walk(best, args.db)
             orders[label] = best.get("order") or ""
             print(f"{solver_label(best)}: drawing {how}, distance {best['distance']:.3f}")
-    print(f"wrote {draw_instance(inst, args.out, routes=routes, orders=orders, dpi=args.dpi)}")
+    print(f"wrote {draw_instance(inst, args.out, fmt=suffix, routes=routes, orders=orders, dpi=args.dpi)}")
     return 0

@@ -26,6 +26,12 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.model.errors import LavpError
+from lavp_bench.model.limits import MAX_SEEDS, MAX_TIME_LIMIT_S
+from lavp_bench.model.outputs import printable
+from lavp_bench.model.reading import read_text
+
+#: Largest sweep config read (bytes): a config lists folders, not every file.
+MAX_CONFIG_BYTES = 1 * 2**20
 
 KEYS = {"instances": list, "solvers": list, "seeds": (int, list), "time_limit": (int, float),
         "memory_limit": (int, float), "workers": int, "db": str, "executor": str, "address": str, "retries": int,
@@ -36,13 +42,13 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
     """Read and check a sweep file; returns its settings (paths resolved against the file's folder)
     plus ``_text`` (the file as written) and ``_path``."""
     path = Path(path)
+    text = read_text(path, what="sweep config", max_bytes=MAX_CONFIG_BYTES)  # regular files only: no FIFO, /dev/zero
     try:
-        text = path.read_text(encoding="utf-8")
         doc = tomllib.loads(text)
-    except OSError as e:
-        raise LavpError(f"{path}: cannot read sweep config ({e.strerror or e})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise LavpError(f"{path}: not a valid TOML sweep config ({e})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise LavpError(f"{printable(path)}: not a valid TOML sweep config ({printable(e, limit=200)})") from None
+    except RecursionError:  # tomllib recurses per nesting level
+        raise LavpError(f"{printable(path)}: not a valid TOML sweep config (nested too deeply)") from None
     unknown = sorted(set(doc) - set(KEYS))
     if unknown:
         raise LavpError(f"{path}: unknown key(s) {', '.join(unknown)} (known: {', '.join(KEYS)})")
@@ -56,21 +62,48 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
     if isinstance(seeds, list) and (not seeds or len(set(seeds)) != len(seeds) or not all(
             isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in seeds)):
         raise LavpError(f"{path}: seeds must be a count >= 1 or a non-empty list of distinct integers >= 0")
-    for key, ok, what in (("seeds", lambda v: isinstance(v, list) or v >= 1, "a count >= 1"),
-                          ("time_limit", lambda v: math.isfinite(v) and v > 0, "a positive number of seconds"),
+    if isinstance(seeds, list) and len(seeds) > MAX_SEEDS:
+        raise LavpError(f"{path}: seeds lists {len(seeds):,} seeds, more than the {MAX_SEEDS:,} allowed")
+    for key, ok, what in (("seeds", lambda v: isinstance(v, list) or 1 <= v <= MAX_SEEDS, f"a count 1..{MAX_SEEDS:,}"),
+                          ("time_limit", lambda v: math.isfinite(v) and 0 < v <= MAX_TIME_LIMIT_S,
+                           f"a number of seconds in (0, {MAX_TIME_LIMIT_S:,.0f}]"),
                           ("memory_limit", lambda v: math.isfinite(v) and v > 0, "a positive number of MiB"),
                           ("workers", lambda v: v >= 0, "an integer >= 0"),
                           ("retries", lambda v: v >= 0, "an integer >= 0")):
         if key in doc and not ok(doc[key]):
-            raise LavpError(f"{path}: {key} must be {what}, got {doc[key]!r}")
+            raise LavpError(f"{path}: {key} must be {what}, got {printable(repr(doc[key]), limit=60)}")
+    for key in ("instances", "solvers", "db", "address", "executor"):
+        for v in doc.get(key, []) if isinstance(doc.get(key), list) else [doc.get(key) or ""]:
+            if "\0" in v:
+                raise LavpError(f"{path}: {key} holds a NUL character ({printable(v, limit=80)!r})")
     base = path.resolve().parent
     cfg = dict(doc)
     if "instances" in cfg:
         cfg["instances"] = [str(base / p) for p in cfg["instances"]]
     if "db" in cfg:
         cfg["db"] = str(base / cfg["db"])
+    if "solvers" in cfg:
+        cfg["solvers"] = [resolve_spec_paths(s, base) for s in cfg["solvers"]]
     cfg["_text"], cfg["_path"] = text, str(path)
     return cfg
+
+
+#: Solver options that name a file: in a sweep TOML they resolve next to the file, like ``db``.
+PATH_OPTIONS = ("model", "out")
+
+
+def resolve_spec_paths(spec: str, base: Path) -> str:
+    """``spec`` with its file-naming options (:data:`PATH_OPTIONS`) made absolute against ``base``."""
+    name, colon, rest = spec.partition(":")
+    if not colon:
+        return spec
+    items = []
+    for item in rest.split(","):
+        key, eq, value = item.partition("=")
+        if eq and key.strip() in PATH_OPTIONS and value.strip() and not Path(value.strip()).is_absolute():
+            item = f"{key}={base / value.strip()}"
+        items.append(item)
+    return f"{name}:{','.join(items)}"
 
 
 def record_sweep_config(store: Any, cfg: dict[str, Any], resolved: dict[str, Any]) -> None:

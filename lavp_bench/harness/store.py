@@ -30,6 +30,7 @@ from urllib.parse import quote
 
 from lavp_bench.model.errors import StoreError
 from lavp_bench.model.instance import Instance, parse_instance
+from lavp_bench.model.outputs import atomic_output, printable
 
 SCHEMA_VERSION = 1
 APP_ID = "lavp-bench"
@@ -109,6 +110,9 @@ class ResultStore:
     def __init__(self, path: str | Path, *, create: bool = True):
         self.path = Path(path)
         self.writable = create
+        if self.path.is_symlink() and not self.path.exists():
+            # sqlite would create an empty file at the link's target, refused on every later run
+            raise StoreError(f"{printable(self.path)}: a symlink to a missing file: give the db's real path")
         if not create and not self.path.exists():
             raise StoreError(f"{self.path}: no such results database")
         if create and not self.path.exists():
@@ -226,6 +230,7 @@ class ResultStore:
         lost = [c for c in RUN_COLUMNS if _SQL_NAME.get(c, c) not in have]
         if lost:
             raise StoreError(f"{self.path}: schema damaged (table runs lacks {', '.join(lost)})")
+        check_own_objects(self.conn, self.path)
         if self.writable:
             # WAL keeps a committed row safe when a process crashes; NORMAL skips an fsync per commit
             self.conn.execute("PRAGMA synchronous = NORMAL")
@@ -256,25 +261,20 @@ class ResultStore:
         """Write a self-contained copy of the db (one file, no ``-wal``) to ``dest``, which must not
         exist; safe while sweeps write to the db (sqlite's online backup)."""
         dest = Path(dest)
-        if dest.exists():
+        if dest.exists() or dest.is_symlink():
             raise StoreError(f"{dest}: already exists (export writes a new file)")
-        try:
-            dest.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise StoreError(f"{dest}: cannot create its folder: {e.strerror or e}") from None
-        out = sqlite3.connect(dest)
-        try:
-            with self._guard("reading for the export"):
-                self.conn.backup(out)
+        with atomic_output(dest, what="db export", exclusive=True) as tmp:
+            tmp.unlink()  # sqlite makes its own file (no -wal beside the copy)
+            out = sqlite3.connect(tmp)
             try:
-                out.execute("PRAGMA journal_mode = DELETE")  # no -wal beside the copy
-            except sqlite3.Error as e:
-                raise store_error(dest, e, "writing the export") from None
-        except BaseException:
-            out.close()
-            dest.unlink(missing_ok=True)
-            raise
-        out.close()
+                with self._guard("reading for the export"):
+                    self.conn.backup(out)
+                try:
+                    out.execute("PRAGMA journal_mode = DELETE")
+                except sqlite3.Error as e:
+                    raise store_error(dest, e, "writing the export") from None
+            finally:
+                out.close()
         return dest
 
     def __enter__(self) -> ResultStore:
@@ -352,6 +352,33 @@ class ResultStore:
                                      f"{_EXPECTED.get(_TYPES.get(c, 'TEXT'))}: the db was edited or damaged")
             rows.append(row)
         return add_reference_columns(rows)
+
+
+#: The schema objects this suite creates (sqlite's own ``sqlite_*`` objects aside).
+_OWN_OBJECTS = {("table", "meta"), ("table", "instances"), ("table", "runs"), ("index", "runs_by_instance")}
+
+
+def check_own_objects(conn: sqlite3.Connection, path: Path) -> None:
+    """Refuse a db holding schema objects this suite did not create (a trigger that deletes rows on
+    every insert, a view, a foreign table), a ``runs`` table without its unique ``run_key``, or
+    runs without a key (a rerun would duplicate them)."""
+    foreign = sorted(f"{t} {printable(n, limit=60)}" for t, n in conn.execute(
+        "SELECT type, name FROM sqlite_master WHERE name NOT LIKE 'sqlite_%'") if (t, n) not in _OWN_OBJECTS)
+    if foreign:
+        raise StoreError(f"{path}: holds schema objects lavp-bench did not create ({', '.join(foreign[:5])}"
+                         f"{', ...' if len(foreign) > 5 else ''}): not opened, so nothing in it runs")
+    unique = any(idx[2] and [c[2] for c in conn.execute(f"PRAGMA index_info({_quote(idx[1])})")] == ["run_key"]
+                 for idx in conn.execute("PRAGMA index_list(runs)"))
+    if not unique:
+        raise StoreError(f"{path}: schema damaged (runs.run_key is not unique): not a lavp-bench results database")
+    n = conn.execute("SELECT count(*) FROM runs WHERE run_key IS NULL OR typeof(run_key) != 'text'").fetchone()[0]
+    if n:
+        raise StoreError(f"{path}: {n} runs have no valid run_key: the db was edited or damaged "
+                         "(a rerun would duplicate them)")
+
+
+def _quote(name: str) -> str:
+    return '"' + name.replace('"', '""') + '"'
 
 
 #: Columns every row must have (what reports group and match runs by).

@@ -27,6 +27,7 @@ from lavp_bench.harness.tasks import (
 from lavp_bench.harness.workers import ProcessExecutor, check_not_bootstrapping
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.limits import MAX_PLANNED_RUNS, MAX_SEEDS, MAX_TIME_LIMIT_S
 from lavp_bench.model.solver import SolverOutput, SolverSpec, parse_spec
 
 
@@ -102,13 +103,16 @@ def run_sweep(instances: Sequence[Instance], specs: Iterable[SolverSpec | str], 
     compilation is never timed.
     """
     check_not_bootstrapping()
-    if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
-        raise LavpError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
-    if isinstance(seeds, int) and seeds < 1:
-        raise LavpError(f"seeds must be at least 1, got {seeds}")
+    if time_limit is not None and not (math.isfinite(time_limit) and 0 < time_limit <= MAX_TIME_LIMIT_S):
+        raise LavpError(f"time_limit must be a number of seconds in (0, {MAX_TIME_LIMIT_S:,.0f}], got {time_limit!r}")
+    if isinstance(seeds, int) and not 1 <= seeds <= MAX_SEEDS:
+        raise LavpError(f"seeds must be 1..{MAX_SEEDS:,}, got {seeds:,}")
     load_solver_modules()
     specs = [portable_spec(parse_spec(s) if isinstance(s, str) else s) for s in specs]
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    if len(instances) * len(specs) * len(seed_list) > MAX_PLANNED_RUNS:
+        raise LavpError(f"{len(instances):,} instances x {len(specs)} solvers x {len(seed_list):,} seeds is more than "
+                        f"the {MAX_PLANNED_RUNS:,} runs one sweep plans: split the sweep")
     store = db if isinstance(db, ResultStore) else ResultStore(db)
     summary = SweepSummary()
     try:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -30,6 +31,7 @@ from scipy import ndimage
 
 from lavp_bench.model.errors import InstanceError
 from lavp_bench.model.grid import Cell
+from lavp_bench.model.outputs import printable, write_text
 from lavp_bench.model.reading import read_text
 
 FORMAT = "lavp-instance/1"
@@ -136,8 +138,7 @@ class Instance:
     def save(self, path: str | Path) -> Path:
         """Write the instance as JSON to ``path``."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n", what="instance")
         return path
 
     @cached_property
@@ -438,7 +439,7 @@ def instance_files(paths: Iterable[str | Path]) -> Iterator[Path]:
     A folder without instance files, or a ``*.json`` in one that is not a regular file (a FIFO
     would block the read), is an error: a sweep over nothing is a wrong path, not a result.
     """
-    for p in map(Path, paths):
+    for p in map(Path, dict.fromkeys(map(str, paths))):  # a path listed twice is expanded once
         if p.is_dir():
             found = sorted(p.rglob("*.json"))
             if not found:
@@ -447,15 +448,26 @@ def instance_files(paths: Iterable[str | Path]) -> Iterator[Path]:
                 if not f.is_file():  # stat only: never opens it
                     raise InstanceError("not a regular file", source=str(f))
             yield from found
-        elif p.exists():
-            yield p
         else:
-            raise InstanceError("no such file or folder", source=str(p))
+            try:
+                os.stat(p)
+            except (OSError, ValueError) as e:  # a missing file, a symlink loop, a NUL in the path
+                reason = "no such file or folder" if isinstance(e, FileNotFoundError) else \
+                    getattr(e, "strerror", None) or str(e)
+                raise InstanceError(reason, source=printable(p)) from None
+            yield p
 
 
 def load_instances(paths: Iterable[str | Path]) -> list[Instance]:
-    """Load an instance set: files and folders (recursive). Raises on the first invalid file."""
-    return [load_instance(p) for p in instance_files(paths)]
+    """Load an instance set: files and folders (recursive), each file once however often it is
+    listed (a sweep file naming one instance 200,000 times plans one set). Raises on the first
+    invalid file."""
+    seen: dict[str, Instance] = {}
+    for p in instance_files(paths):
+        key = os.path.realpath(p)
+        if key not in seen:
+            seen[key] = load_instance(p)
+    return list(seen.values())
 
 
 

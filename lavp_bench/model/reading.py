@@ -45,3 +45,39 @@ def read_text(path: str | Path, *, what: str = "file", max_bytes: int = MAX_FILE
     except UnicodeDecodeError as e:
         raise InstanceError(f"{what} is not UTF-8 text (byte {e.start}: {data[e.start:e.start + 1]!r})",
                             source=str(path)) from None
+
+
+#: Largest model file (``dqn:model=``, ``spotnet:model=``) accepted: the shipped one is ~1 MB.
+MAX_MODEL_BYTES = 512 * 2**20
+
+
+def check_model_file(path: str | Path, *, what: str = "model file") -> Path:
+    """``path`` if it is a readable regular file of at most :data:`MAX_MODEL_BYTES` in
+    ``torch.save``'s format (a zip archive holding ``data.pkl``), else one :class:`InstanceError`
+    naming it: a missing, empty, truncated or foreign file, a folder or a FIFO (refused without
+    blocking) is caught before a sweep starts, not as an error row per run."""
+    import zipfile
+
+    path = Path(path)
+    if not str(path) or "\0" in str(path):
+        raise InstanceError(f"cannot read {what}: an empty path or one holding NUL", source=repr(str(path))[:80])
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as e:
+        raise InstanceError(f"cannot read {what}: {e.strerror or e}", source=str(path)) from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise InstanceError(f"cannot read {what}: not a regular file", source=str(path))
+        if st.st_size > MAX_MODEL_BYTES:
+            raise InstanceError(f"{what} is {st.st_size:,} bytes, more than the {MAX_MODEL_BYTES:,} read at most",
+                                source=str(path))
+        try:
+            with zipfile.ZipFile(f) as z:
+                names = z.namelist()
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+            names = None
+    if not names or not any(n == "data.pkl" or n.endswith("/data.pkl") for n in names):
+        raise InstanceError(f"not a {what} (torch.save's zip format): empty, truncated or another kind of file",
+                            source=str(path))
+    return path

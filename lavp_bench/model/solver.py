@@ -23,8 +23,11 @@ from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any, ClassVar
 
-from lavp_bench.model.errors import SolverSpecError
+from lavp_bench.model.errors import LavpError, SolverSpecError
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.limits import MAX_THREADS, MAX_TIME_LIMIT_S
+from lavp_bench.model.outputs import printable
+from lavp_bench.model.reading import check_model_file
 
 ENTRY_POINT_GROUP = "lavp_bench.solvers"
 
@@ -132,12 +135,31 @@ def parse_spec(text: str) -> SolverSpec:
         if key not in fields:
             raise SolverSpecError(f"solver {name!r} has no option {key!r} (options: {', '.join(fields) or 'none'})")
         params[key] = _convert(raw.strip(), hints[key], f"solver {name!r} option {key!r}")
+        _check_common(key, params[key], f"solver {name!r} option {key!r}")
     try:
         cls.Options(**params)  # let the Options dataclass validate value ranges itself
-    except (ValueError, TypeError) as e:
-        raise SolverSpecError(f"solver spec {text!r}: {e}") from None
+    except (ValueError, TypeError, LavpError) as e:
+        raise SolverSpecError(f"solver spec {printable(text)!r}: {printable(e)}") from None
     kept = tuple(sorted((k, v) for k, v in params.items() if v != getattr(defaults, k)))
     return SolverSpec(name, kept)
+
+
+def _check_common(key: str, value: Any, what: str) -> None:
+    """The checks every solver's options share, by option name: seconds (``time_limit``,
+    ``budget``) at most :data:`MAX_TIME_LIMIT_S`, ``threads`` / ``workers`` at most
+    :data:`MAX_THREADS`, a ``model`` file readable and of ``torch.save``'s kind."""
+    if isinstance(value, bool) or value is None:
+        return
+    if (key.endswith("time_limit") or key == "budget") and isinstance(value, (int, float)) \
+            and value > MAX_TIME_LIMIT_S:
+        raise SolverSpecError(f"{what}: at most {MAX_TIME_LIMIT_S:,.0f} s, got {value:g}")
+    if key in ("threads", "workers") and isinstance(value, int) and value > MAX_THREADS:
+        raise SolverSpecError(f"{what}: at most {MAX_THREADS}, got {value:,}")
+    if key == "model" and isinstance(value, str) and value:
+        try:
+            check_model_file(value, what=f"{key}= model file")
+        except LavpError as e:
+            raise SolverSpecError(f"{what}: {printable(e)}") from None
 
 
 def _convert(raw: str, hint: Any, what: str) -> Any:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from lavp_bench.harness.store import ResultStore
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.tables import markdown_report, write_csv
 
 
@@ -28,10 +29,7 @@ def build_reports(db: str | Path, *, csv_path: str | Path | None = None, markdow
 
         written["parquet"] = write_parquet(rows, parquet_path)
     if markdown_path:
-        path = Path(markdown_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(markdown_report(rows))
-        written["markdown"] = path
+        written["markdown"] = write_text(markdown_path, markdown_report(rows), what="markdown report")
     if html_path:
         from lavp_bench.reports.html import write_html
 

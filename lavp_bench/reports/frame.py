@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
+from lavp_bench.model.outputs import atomic_output
 from lavp_bench.reports.tables import solver_label
 
 _INTS = ("n_users", "seed")
@@ -121,9 +122,9 @@ def write_parquet(rows_or_frame: Any, path: str | Path) -> Path:
                      v if isinstance(v, str) else json.dumps(v, separators=(",", ":")) for v in df[c]]
             df[c] = df[c].astype("string")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        df.to_parquet(path, engine="pyarrow", index=False)
+        with atomic_output(path, what="Parquet file") as tmp:
+            df.to_parquet(tmp, engine="pyarrow", index=False)
     except ImportError as e:
         from lavp_bench.model.errors import LavpError
         raise LavpError(f"pyarrow is needed for Parquet ({e}); pip install pyarrow") from None

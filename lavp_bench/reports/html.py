@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
 from lavp_bench.reports.frame import per_instance_frame, runs_frame, summary_frame, table2_frame
 from lavp_bench.reports.headers import commit_label
@@ -171,7 +172,4 @@ def html_report(rows: list[dict[str, Any]], *, title: str = "lavp-bench report",
 
 def write_html(rows: list[dict[str, Any]], path: str | Path, *, title: str = "lavp-bench report",
                source: str | None = None) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html_report(rows, title=title, source=source), encoding="utf-8")
-    return path
+    return write_text(path, html_report(rows, title=title, source=source), what="HTML report")

@@ -9,6 +9,10 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from lavp_bench.model.errors import LavpError
+from lavp_bench.model.limits import MAX_FIGURE_PIXELS
+from lavp_bench.model.outputs import atomic_output, printable
+
 #: Figure formats ``--format`` offers.
 FORMATS = ("png", "svg", "pdf")
 #: Default resolution of raster output (PNG): publication quality.
@@ -92,11 +96,19 @@ def output_path(path: str | Path, fmt: str | None) -> Path:
 def save(fig, path: str | Path, *, fmt: str | None = None, dpi: int | None = None) -> Path:
     """Save and close ``fig``; the format comes from ``fmt`` or the file's suffix (PNG by default)."""
     path = output_path(path, fmt)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi or DEFAULT_DPI, format=path.suffix.lstrip("."), bbox_inches="tight",
-                metadata={"Date": None} if path.suffix == ".svg" else None)
-    pyplot().close(fig)
+    w, h = fig.get_size_inches()
+    pixels = w * h * (dpi or DEFAULT_DPI) ** 2
+    if path.suffix == ".png" and pixels > MAX_FIGURE_PIXELS:
+        pyplot().close(fig)
+        raise LavpError(f"{printable(path)}: {w:.0f}x{h:.0f} in at {dpi or DEFAULT_DPI} dpi is {pixels / 1e6:,.0f} Mpx, "
+                        f"more than the {MAX_FIGURE_PIXELS / 1e6:,.0f} Mpx drawn at most: lower --dpi")
+    try:
+        with atomic_output(path, what="figure") as tmp:
+            fig.savefig(tmp, dpi=dpi or DEFAULT_DPI, format=path.suffix.lstrip("."), bbox_inches="tight",
+                        metadata={"Date": None} if path.suffix == ".svg" else None)
+    finally:
+        pyplot().close(fig)
     return path
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.store import REPORT_COLUMNS
+from lavp_bench.model.outputs import atomic_output
 from lavp_bench.model.reading import read_text
 from lavp_bench.reports.stats import fmt, fmt_time, mean
 
@@ -52,8 +53,7 @@ def _short_path(item: str) -> str:
 def write_csv(rows: Iterable[dict[str, Any]], path: str | Path, columns: Sequence[str] = REPORT_COLUMNS) -> Path:
     """The per-run CSV (one row per run, ``REPORT_COLUMNS``); floats in full precision."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
+    with atomic_output(path, what="CSV") as tmp, tmp.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
         w.writeheader()
         for r in rows:

@@ -14,6 +14,9 @@ from scipy import ndimage
 
 from lavp_bench.model.instance import MAX_GRID_CELLS, Instance, User, read_movingai, validate
 
+#: Most values a range such as ``--users 1-5`` may list.
+MAX_RANGE = 10_000
+
 
 def parse_range(text: str) -> list[int]:
     """``"3"`` -> [3]; ``"1-5"`` -> [1..5]; ``"5,10,20"`` -> [5, 10, 20]."""
@@ -22,7 +25,9 @@ def parse_range(text: str) -> list[int]:
         lo, dash, hi = part.strip().partition("-")
         a, b = int(lo), int(hi) if dash else int(lo)  # "1-" fails on int("")
         if b < a or a < 0:
-            raise ValueError(f"bad range {part.strip()!r}: use N or LO-HI with 0 <= LO <= HI")
+            raise ValueError(f"bad range {part.strip()[:40]!r}: use N or LO-HI with 0 <= LO <= HI")
+        if len(out) + b - a + 1 > MAX_RANGE:  # "1-1000000000000" would fill the memory
+            raise ValueError(f"range {text[:40]!r} lists more than {MAX_RANGE:,} values")
         out.extend(range(a, b + 1))
     return out
 
@@ -95,21 +100,40 @@ def generate_set(*, users: list[int], count: int, seed: int, size: tuple[int, in
 
 def write_set(instances: list[Instance], out_dir: str | Path, *, map_path: str | Path | None = None) -> list[Path]:
     """Write instances as ``NAME.json`` under ``out_dir``. With ``map_path`` the files reference the
-    map (``{"movingai": relative path}``) instead of inlining its cells."""
+    map (``{"movingai": relative path}``) instead of inlining its cells.
+
+    Each name must be a plain file name (it cannot leave ``out_dir``), and an existing file is
+    only rewritten with the same content: a folder holding other instances of those names is
+    refused before anything is written."""
     import json
     import os
 
+    from lavp_bench.model.errors import LavpError
+    from lavp_bench.model.outputs import check_target, confined_name, printable, write_text
+
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
+    texts = {}
     for inst in instances:
         doc = inst.to_dict()
         if map_path is not None:
             doc["grid"] = {"movingai": os.path.relpath(Path(map_path).resolve(), out_dir.resolve())}
-        path = out_dir / f"{inst.name}.json"
-        path.write_text(json.dumps(doc, indent=1) + "\n")
-        paths.append(path)
-    return paths
+        path = out_dir / f"{confined_name(inst.name, what='instance name')}.json"
+        if path in texts:
+            raise LavpError(f"{printable(path)}: two instances of this set are named {printable(inst.name)!r}")
+        texts[path] = json.dumps(doc, indent=1) + "\n"
+        check_target(path, what="instance")
+        if path.exists():
+            try:
+                data = texts[path].encode()
+                same = path.stat().st_size == len(data) and path.read_bytes() == data
+            except OSError:
+                same = False
+            if not same:
+                raise LavpError(f"{printable(path)}: already holds a different instance: refusing to overwrite it "
+                                "(give an empty --out folder or another --prefix)")
+    for path, text in texts.items():
+        write_text(path, text, what="instance")
+    return list(texts)
 
 
 def draw_on(base: Instance, *, users: int, count: int, seed: int, prefix: str | None = None) -> list[Instance]:
@@ -127,6 +151,8 @@ def instances_from_spec(spec: str) -> list[Instance]:
     ``draw:base=FILE,users=3,count=256,seed=0`` (:func:`draw_on`)."""
     from lavp_bench.model.errors import LavpError
     from lavp_bench.model.instance import load_instance, load_instances
+    from lavp_bench.model.limits import MAX_DRAWN_INSTANCES
+    from lavp_bench.model.outputs import printable
 
     if not spec.startswith("draw:"):
         return load_instances([spec])
@@ -135,7 +161,10 @@ def instances_from_spec(spec: str) -> list[Instance]:
         base = load_instance(kv.pop("base"))
         args = {k: int(kv.pop(k, d)) for k, d in (("users", base.n_users), ("count", 256), ("seed", 0))}
     except (KeyError, ValueError):
-        raise LavpError(f"bad generator spec {spec!r}: use draw:base=FILE,users=N,count=K,seed=S") from None
+        raise LavpError(f"bad generator spec {printable(spec)!r}: use draw:base=FILE,users=N,count=K,seed=S") from None
     if kv:
-        raise LavpError(f"generator spec {spec!r}: unknown key(s) {', '.join(kv)}")
+        raise LavpError(f"generator spec {printable(spec)!r}: unknown key(s) {printable(', '.join(kv))}")
+    if not 1 <= args["count"] <= MAX_DRAWN_INSTANCES or args["users"] < 1 or args["seed"] < 0:
+        raise LavpError(f"generator spec {printable(spec)!r}: count must be 1..{MAX_DRAWN_INSTANCES:,}, "
+                        "users >= 1 and seed >= 0")
     return draw_on(base, **args)

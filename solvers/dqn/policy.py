@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.outputs import atomic_output, write_text
 from lavp_bench.rl.env import SERVED, InstanceTable, LAVPEnv
 from solvers.dqn.config import DQNConfig
 from solvers.dqn.network import Encoder, QNetwork
@@ -124,13 +125,13 @@ def save_model(policy: DQNPolicy, out: str | Path, history: dict[str, Any] | Non
                instances: Sequence[Instance] = ()) -> Path:
     """Write weights to ``out`` (.pt) and config + history JSON next to it (``out`` with ``.json``)."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"format": "lavp-dqn/1", "config": policy.config.to_dict(),
             "encoder": {"shape": list(policy.encoder.shape), "n_users": policy.encoder.n_users,
                         "features": policy.encoder.features},
             "instances": [{"name": i.name, "hash": i.content_hash} for i in instances]}
-    torch.save({"state_dict": policy.net.state_dict(), "meta": meta}, out)
-    out.with_suffix(".json").write_text(json.dumps({**meta, "history": history or {}}, indent=1) + "\n")
+    with atomic_output(out, what="model") as tmp:
+        torch.save({"state_dict": policy.net.state_dict(), "meta": meta}, tmp)
+    write_text(out.with_suffix(".json"), json.dumps({**meta, "history": history or {}}, indent=1) + "\n", what="model")
     return out
 
 

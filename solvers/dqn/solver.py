@@ -28,11 +28,14 @@ thread count is restored afterwards. Same seed, same result on CPU.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 import typing
 from dataclasses import field, make_dataclass
 from pathlib import Path
 from typing import Any, Literal
+
+import torch
 
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
@@ -72,7 +75,26 @@ def _option_fields() -> list[tuple[str, Any, Any]]:
 def _validate(self) -> None:
     if self.preset not in PRESETS:
         raise ValueError(f"preset must be one of {sorted(PRESETS)}")
-    self.config()  # DQNConfig validates the values
+    cfg = self.config()  # DQNConfig validates the values
+    if cfg.device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device=cuda, but CUDA is not available here (use device=auto or cpu)")
+    if self.model:
+        _check_model_kind(self.model, *_stamp(self.model))
+
+
+def _stamp(path: str) -> tuple[int, int]:
+    st = Path(path).stat()
+    return st.st_mtime_ns, st.st_size
+
+
+@functools.lru_cache(maxsize=8)
+def _check_model_kind(path: str, mtime_ns: int, size: int) -> None:
+    """Load ``path`` once per process (and change of the file) to check it is a DQN model file."""
+    try:
+        load_model(path, "cpu")
+    except Exception as e:  # a torch.save file of another kind: KeyError, RuntimeError, UnpicklingError
+        raise ValueError(f"model {path}: not a DQN model file from `lavp-bench train dqn` "
+                         f"({type(e).__name__})") from None
 
 
 def _config(self) -> DQNConfig:

@@ -78,6 +78,12 @@ class SpotNetOptions:
             raise ValueError(f"augment must be 1..8, got {self.augment}")
         if self.samples < 0 or self.threads < 1:
             raise ValueError("samples must be >= 0 and threads >= 1")
+        if self.model:  # loaded once per process: a file of another kind fails here, before a sweep
+            try:
+                _cached_model(self.model, Path(self.model).stat().st_mtime_ns)
+            except Exception as e:  # torch.save files of another kind: KeyError, RuntimeError, ...
+                raise ValueError(f"model {self.model}: not a spotnet model file from `lavp-bench train spotnet` "
+                                 f"({type(e).__name__})") from None
 
 
 class SpotNetSolver(Solver):

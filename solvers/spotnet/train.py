@@ -30,6 +30,7 @@ import torch
 
 from lavp_bench.algorithms.paths import distance_field
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.outputs import atomic_output
 from lavp_bench.sets.generate import largest_component, random_grid
 
 from .model import SpotNet, SpotNetConfig, make_batch
@@ -158,9 +159,9 @@ def train(bases: Sequence[Instance], cfg: TrainConfig, *, log: Callable[[str], N
 def save_model(model: SpotNet, path: str | Path, cfg: TrainConfig, history: dict[str, Any]) -> Path:
     """Write weights, configs and history to ``path`` (one ``torch.save`` dict)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"format": FORMAT, "net": cfg.net.to_dict(), "train": cfg.to_dict(), "history": history,
-                "state_dict": model.state_dict()}, path)
+    with atomic_output(path, what="model") as tmp:
+        torch.save({"format": FORMAT, "net": cfg.net.to_dict(), "train": cfg.to_dict(), "history": history,
+                    "state_dict": model.state_dict()}, tmp)
     return path
 
 
