@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from lavp_bench.model.errors import LavpError
+from lavp_bench.model.outputs import MAX_MESSAGE_CHARS, printable
 
 COMMANDS = ("run", "report", "solvers", "generate", "show", "train", "reproduce", "check", "export", "import_", "bench")
 
@@ -52,11 +53,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # sweeps turn SIGTERM into Ctrl-C themselves (harness.run_sweep)
     try:
         return int(args.func(args) or 0)
-    except LavpError as e:
-        print(f"lavp-bench: error: {e}", file=sys.stderr)
+    except LavpError as e:  # one line: control characters escaped, length bounded (no file echoed whole)
+        print(f"lavp-bench: error: {printable(e, limit=2 * MAX_MESSAGE_CHARS)}", file=sys.stderr)
         return 2
     except OSError as e:  # an output path that cannot be written, a full disk
-        print(f"lavp-bench: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        where = e.filename if e.filename is not None else "(a file)"
+        print(f"lavp-bench: error: {printable(where)}: {printable(e.strerror or e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lavp-bench: interrupted", file=sys.stderr)

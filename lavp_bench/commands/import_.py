@@ -33,11 +33,12 @@ def add_parser(sub) -> None:
 def main_tsppd(args) -> int:
     import sys
 
+    from lavp_bench.model.outputs import printable
     from lavp_bench.sets.tsppd import import_tsppd
 
     result = import_tsppd(args.paths, args.out, semantics=args.semantics, strict=args.strict)
     for e in result.failed:
-        print(f"lavp-bench: error: {e}", file=sys.stderr)
+        print(f"lavp-bench: error: {printable(e)}", file=sys.stderr)
     n = len(result.written)
     print(f"wrote {n} instance{'s' if n != 1 else ''} to {args.out}"
           + (f"; {len(result.failed)} file{'s' if len(result.failed) != 1 else ''} failed" if result.failed else ""))

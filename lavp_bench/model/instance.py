@@ -37,6 +37,8 @@ from lavp_bench.model.reading import read_text
 FORMAT = "lavp-instance/1"
 MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
+#: Longest instance name (names become file names: 255 bytes on most file systems).
+MAX_NAME_CHARS = 200
 _KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "start", "car_park", "users", "meta"}
 #: Route semantics of cost-matrix instances; files without ``semantics`` are ``"closure"``.
 SEMANTICS = ("closure", "classic")
@@ -244,6 +246,9 @@ def parse_instance(data: Any, *, source: str | None = None) -> Instance:
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise fail("name", "must be a non-empty string")
+    if not name.isprintable() or len(name) > MAX_NAME_CHARS:  # names reach terminals, reports, file names
+        raise fail("name", f"must be printable text of at most {MAX_NAME_CHARS} characters (no control "
+                           f"characters such as ANSI escapes), got {printable(name, limit=60)!r}")
     meta = data.get("meta", {})
     if not isinstance(meta, dict):
         raise fail("meta", "must be an object")
@@ -384,7 +389,9 @@ def read_movingai(path: str | Path) -> np.ndarray:
         if len(parts) == 2:
             header[parts[0]] = parts[1]
         elif parts:
-            raise InstanceError(f"line {i + 1}: bad header line {lines[i]!r}", source=str(path))
+            # the line itself is not echoed: it may be any file's content (a password file, a 5 MB line)
+            raise InstanceError(f"line {i + 1}: not a Moving AI header line (expected 'type octile', "
+                                "'height H', 'width W', then 'map')", source=str(path))
         i += 1
     try:
         h, w = int(header["height"]), int(header["width"])

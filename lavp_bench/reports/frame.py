@@ -45,7 +45,7 @@ def _load(v: Any) -> Any:
     if isinstance(v, str) and v[:1] in "{[":
         try:
             return json.loads(v)
-        except ValueError:
+        except (ValueError, RecursionError):  # not JSON, or nested past Python's recursion limit: kept as text
             return v
     return v
 

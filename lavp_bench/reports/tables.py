@@ -8,6 +8,7 @@ rebuilt from any db at any time.
 from __future__ import annotations
 
 import csv
+import html
 import io
 import math
 from collections import defaultdict
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.store import REPORT_COLUMNS
-from lavp_bench.model.outputs import atomic_output
+from lavp_bench.model.outputs import MAX_MESSAGE_CHARS, atomic_output, printable
 from lavp_bench.model.reading import read_text
 from lavp_bench.reports.stats import fmt, fmt_time, mean
 
@@ -88,8 +89,11 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
 
 
 def escape_cell(value: Any) -> str:
-    """A value as one markdown table cell: ``|`` escaped, line breaks turned into spaces."""
-    return " ".join(str(value).replace("|", "\\|").splitlines())
+    """A value as one markdown table cell: line breaks turned into spaces, control characters
+    (ANSI escapes) written as ``\\xNN``, HTML markup (``<script>``) escaped as the HTML report
+    does, ``|`` escaped; at most 1,000 characters."""
+    text = printable(" ".join(str(value).splitlines()), limit=2 * MAX_MESSAGE_CHARS)
+    return html.escape(text, quote=False).replace("|", "\\|")
 
 
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:

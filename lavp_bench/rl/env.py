@@ -92,6 +92,44 @@ def _check_grid(instance: Instance) -> None:
         raise ValueError(f"the LAVP environment needs a grid instance; {instance.name} is a cost matrix")
 
 
+def _integer(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int: an ``int`` or numpy integer (not a bool, float or string: TypeError),
+    at least ``minimum`` (ValueError), as Gymnasium's own envs check their arguments."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+    return int(value)
+
+
+def _real(name: str, value: Any, lo: float, hi: float = np.inf, *, open_lo: bool = False) -> float:
+    """``value`` as a finite float in ``[lo, hi]`` (``(lo, hi]`` with ``open_lo``)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not np.isfinite(v) or v < lo or v > hi or (open_lo and v == lo):
+        raise ValueError(f"{name} must be a finite number in {'(' if open_lo else '['}{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a bool, got {type(value).__name__} {value!r}")
+    return bool(value)
+
+
+def _action(action: Any) -> int:
+    """One ``Discrete(8)`` action: an integer (Python, numpy or a 0-d integer array) in 0..7.
+    ``3.9``, ``"3"`` and ``True`` are refused (TypeError), not truncated or cast."""
+    if isinstance(action, np.ndarray) and action.ndim == 0:
+        action = action[()]
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+        raise TypeError(f"action must be an integer in 0..7, got {type(action).__name__} {action!r}")
+    if not 0 <= action < 8:
+        raise ValueError(f"action must be in 0..7, got {action!r}")
+    return int(action)
+
+
 def legal_moves(instance: Instance) -> np.ndarray:
     """Bool ``(X, Y, 8)``: which of the eight actions is legal from each cell (False on obstacles)."""
     _check_grid(instance)
@@ -133,14 +171,14 @@ class LAVPEnv(gym.Env):
                  render_cell_px: int = 8):
         inst = as_instance(instance)
         _check_grid(inst)
-        if t_max < 1:
-            raise ValueError(f"t_max must be at least 1, got {t_max}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}")
-        self.p, self.t_max, self.charge_bonus_steps = float(p), int(t_max), bool(charge_bonus_steps)
-        self.render_mode, self.render_cell_px = render_mode, int(render_cell_px)
+        # p > 0: a negative p would pay an illegal move (-p) and charge a pick-up; NaN poisons rewards
+        self.p, self.t_max = _real("p", p, 0.0, open_lo=True), _integer("t_max", t_max, 1)
+        self.charge_bonus_steps = _flag("charge_bonus_steps", charge_bonus_steps)
+        self.render_mode, self.render_cell_px = render_mode, _integer("render_cell_px", render_cell_px, 1)
         self.shape = inst.shape
-        self.n_obs_users = inst.n_users if max_users is None else int(max_users)
+        self.n_obs_users = inst.n_users if max_users is None else _integer("max_users", max_users, 0)
         self.observation_space = spaces.Box(0.0, 1.0, shape=(4 + 5 * self.n_obs_users,), dtype=np.float32)
         self.action_space = spaces.Discrete(8)
         self._set_instance(inst)
@@ -193,9 +231,7 @@ class LAVPEnv(gym.Env):
         return self._obs(), self._info([])
 
     def step(self, action):
-        a = int(action)
-        if not 0 <= a < 8:
-            raise ValueError(f"action must be in 0..7, got {action!r}")
+        a = _action(action)
         p = self.p
         inst = self.instance
         target = (self.cell[0] + MOVES[a][0], self.cell[1] + MOVES[a][1])
@@ -345,11 +381,12 @@ class VectorLAVPEnv(VectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP):
         if instances is None or isinstance(instances, (Instance, str, Path)):
             instances = [instances]  # type: ignore[list-item]
+        max_users = None if max_users is None else _integer("max_users", max_users, 0)
         self.table = InstanceTable([as_instance(i) for i in instances], max_users)  # type: ignore[union-attr]
-        if num_envs < 1 or t_max < 1 or not 0.0 <= random_start <= 1.0:
-            raise ValueError("need num_envs >= 1, t_max >= 1 and 0 <= random_start <= 1")
-        self.num_envs, self.p, self.t_max = int(num_envs), float(p), int(t_max)
-        self.charge_bonus_steps, self.random_start, self.resample = bool(charge_bonus_steps), float(random_start), resample
+        self.num_envs, self.t_max = _integer("num_envs", num_envs, 1), _integer("t_max", t_max, 1)
+        self.p = _real("p", p, 0.0, open_lo=True)
+        self.charge_bonus_steps, self.resample = _flag("charge_bonus_steps", charge_bonus_steps), _flag("resample", resample)
+        self.random_start = _real("random_start", random_start, 0.0, 1.0)
         modes = {m.value.lower(): m for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)}
         key = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else str(autoreset_mode)
         mode = modes.get(key.replace("_", "").lower())  # "next_step", "NextStep" or the enum
@@ -370,6 +407,7 @@ class VectorLAVPEnv(VectorEnv):
         self._autoreset = np.zeros(B, dtype=bool)  # NEXT_STEP: copies to reset on the next step
         self._scale = np.array([max(self.table.shape[0] - 1, 1), max(self.table.shape[1] - 1, 1)], dtype=np.float32)
         self._np_random = None
+        self._needs_reset = True  # Gymnasium: no step before the first reset
 
     # -- state
 
@@ -441,10 +479,18 @@ class VectorLAVPEnv(VectorEnv):
             self.inst = np.arange(self.num_envs) % len(table)
         self._start(np.arange(self.num_envs))
         self._autoreset[:] = False
+        self._needs_reset = False
         return self.observations(), self._infos()
 
     def step(self, actions):
-        a = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("Cannot call step() before calling reset()")
+        raw = np.asarray(actions)
+        if raw.dtype.kind not in "iu":  # floats would be truncated, strings parsed, bools taken as 0/1
+            raise TypeError(f"actions must be integers in 0..7, got dtype {raw.dtype}")
+        if raw.size != self.num_envs:
+            raise ValueError(f"need {self.num_envs} actions (one per copy), got shape {raw.shape}")
+        a = raw.astype(np.int64).reshape(self.num_envs)
         if a.min() < 0 or a.max() > 7:
             raise ValueError("actions must be in 0..7")
         tb, B = self.table, self.num_envs

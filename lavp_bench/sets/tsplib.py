@@ -231,6 +231,11 @@ def _explicit(header: dict[str, str], lines, n: int, fail) -> np.ndarray:
     where = "EDGE_WEIGHT_SECTION"
     if lines is None:
         raise fail(where, None, "section missing (EDGE_WEIGHT_TYPE is EXPLICIT)")
+    need = _weight_count(_COL_AS_ROW.get(fmt, fmt), n)
+    tokens = sum(len(line.split()) for _, line in lines)
+    if tokens != need:  # checked before any n x n allocation: a 75 kB file cannot claim 25 M weights
+        first = lines[0][0] if lines else None
+        raise fail(where, first, f"{fmt} with DIMENSION {n} needs {need:,} weights, found {tokens:,}")
     values: list[float] = []
     for no, line in lines:
         for tok in line.split():
@@ -239,9 +244,6 @@ def _explicit(header: dict[str, str], lines, n: int, fail) -> np.ndarray:
                 raise fail(where, no, f"weights must be non-negative, got {tok}")
             values.append(v)
     cells = _cells(_COL_AS_ROW.get(fmt, fmt), n)
-    if len(values) != len(cells[0]):
-        first = lines[0][0] if lines else None
-        raise fail(where, first, f"{fmt} with DIMENSION {n} needs {len(cells[0])} weights, found {len(values)}")
     m = np.zeros((n, n), dtype=np.float64)
     r, c = cells
     m[r, c] = values
@@ -255,14 +257,27 @@ def _cells(fmt: str, n: int) -> tuple[np.ndarray, np.ndarray]:
     if fmt == "FULL_MATRIX":
         r, c = np.divmod(np.arange(n * n), n)
         return r, c
-    pick = {"UPPER_ROW": lambda i: range(i + 1, n), "LOWER_ROW": lambda i: range(i),
-            "UPPER_DIAG_ROW": lambda i: range(i, n), "LOWER_DIAG_ROW": lambda i: range(i + 1)}[fmt]
-    pairs = [(i, j) for i in range(n) for j in pick(i)]
-    return np.array([p[0] for p in pairs], dtype=np.int64), np.array([p[1] for p in pairs], dtype=np.int64)
+    # numpy's triangle indices are in row-major order, the file's order (no list of n^2/2 tuples)
+    r, c = {"UPPER_ROW": np.triu_indices(n, 1), "LOWER_ROW": np.tril_indices(n, -1),
+            "UPPER_DIAG_ROW": np.triu_indices(n, 0), "LOWER_DIAG_ROW": np.tril_indices(n, 0)}[fmt]
+    return r.astype(np.int64), c.astype(np.int64)
+
+
+def _weight_count(fmt: str, n: int) -> int:
+    """How many weights a row-wise format lists for ``n`` nodes."""
+    return {"FULL_MATRIX": n * n, "UPPER_ROW": n * (n - 1) // 2, "LOWER_ROW": n * (n - 1) // 2,
+            "UPPER_DIAG_ROW": n * (n + 1) // 2, "LOWER_DIAG_ROW": n * (n + 1) // 2}[fmt]
 
 
 def _computed(wtype: str, coords: list[list[float]], fail) -> np.ndarray:
     xy = np.array(coords, dtype=np.float64)
+    if wtype == "GEO":  # DDD.MM: |latitude| <= 90 and |longitude| <= 180 degrees, minutes below 60
+        deg = np.trunc(xy)
+        bad = (np.abs(xy[:, 0]) > 90) | (np.abs(xy[:, 1]) > 180) | (np.abs(xy - deg) >= 0.6).any(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise fail("NODE_COORD_SECTION", None, f"node {k + 1}: GEO coordinates ({xy[k, 0]:g}, {xy[k, 1]:g}) "
+                       "are not a DDD.MM latitude in [-90, 90] and longitude in [-180, 180]")
     a, b = xy[:, None, :], xy[None, :, :]
     if wtype in ("EUC_2D", "CEIL_2D"):
         d = np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1])

@@ -27,6 +27,7 @@ each node once (``meta.end_out_cost``).
 from __future__ import annotations
 
 import json
+import os
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -36,7 +37,8 @@ from typing import Any
 import numpy as np
 
 from lavp_bench.model.errors import InstanceError
-from lavp_bench.model.instance import FORMAT, SEMANTICS, Instance, parse_instance
+from lavp_bench.model.instance import FORMAT, SEMANTICS, Instance, parse_instance, parse_json
+from lavp_bench.model.outputs import write_text
 from lavp_bench.model.reading import read_text
 from lavp_bench.sets.tsplib import MAX_DIMENSION, MAX_VALUE, read_tsplib
 
@@ -131,12 +133,9 @@ def _read_tsp(path: Path) -> _Raw:
 
 def _read_json(path: Path) -> _Raw:
     src = str(path)
-    try:
-        data = json.loads(read_text(path, what="TSPPD JSON file"))
-    except json.JSONDecodeError as e:
-        raise InstanceError(f"malformed JSON at line {e.lineno} column {e.colno}: {e.msg}", source=src) from None
-    except (ValueError, RecursionError) as e:  # an integer beyond Python's digit limit, deep nesting
-        raise InstanceError(f"malformed JSON: {str(e)[:80]}", source=src) from None
+    # strict JSON, as for instance files: a key given twice (which value wins?), deep nesting and
+    # 5,000-digit integers are errors naming the file
+    data = parse_json(read_text(path, what="TSPPD JSON file"), source=src)
 
     def fail(fld: str, reason: str) -> InstanceError:
         return InstanceError(reason, source=src, field=fld)
@@ -261,6 +260,7 @@ def import_tsppd(paths: Iterable[str | Path], out_dir: str | Path, *, semantics:
 def _convert_all(files: list[Path], out: Path, semantics: str, *, strict: bool, write: bool) -> ImportResult:
     result = ImportResult()
     taken: dict[str, str] = {}  # output file name -> input that took it
+    inputs = {os.path.realpath(f) for f in files}  # an output never replaces an input of the import
     if write:
         out.mkdir(parents=True, exist_ok=True)
     for f in files:
@@ -270,6 +270,9 @@ def _convert_all(files: list[Path], out: Path, semantics: str, *, strict: bool, 
             if target in taken:
                 raise InstanceError(f"name {inst.name[:60]!r} gives the output file {target}, already taken by "
                                     f"{taken[target]}", source=str(f), field="NAME")
+            if write and os.path.realpath(out / target) in inputs:
+                raise InstanceError(f"the output file {out / target} is an input of this import: refusing to "
+                                    "overwrite it (give another --out)", source=str(f))
         except InstanceError as e:
             if strict:
                 raise
@@ -277,7 +280,7 @@ def _convert_all(files: list[Path], out: Path, semantics: str, *, strict: bool, 
             continue
         taken[target] = str(f)
         if write:
-            (out / target).write_text(_dumps(inst.to_dict()))
+            write_text(out / target, _dumps(inst.to_dict()), what="imported instance")
             result.written.append(out / target)
     return result
 
