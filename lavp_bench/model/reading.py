@@ -65,10 +65,11 @@ def check_model_file(path: str | Path, *, what: str = "model file") -> Path:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except OSError as e:
         raise InstanceError(f"cannot read {what}: {e.strerror or e}", source=str(path)) from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):  # before fdopen, which refuses a folder with an OSError of its own
+        os.close(fd)
+        raise InstanceError(f"cannot read {what}: not a regular file", source=str(path))
     with os.fdopen(fd, "rb") as f:
-        st = os.fstat(f.fileno())
-        if not stat.S_ISREG(st.st_mode):
-            raise InstanceError(f"cannot read {what}: not a regular file", source=str(path))
         if st.st_size > MAX_MODEL_BYTES:
             raise InstanceError(f"{what} is {st.st_size:,} bytes, more than the {MAX_MODEL_BYTES:,} read at most",
                                 source=str(path))
