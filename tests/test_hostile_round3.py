@@ -203,14 +203,15 @@ def test_atomic_output_keeps_the_mode_and_writes_through_a_symlink(tmp_path):
 
 # --------------------------------------------------------------------- 2. writes outside --out
 
-@pytest.mark.parametrize("prefix", ["../../X", "/tmp/abs-prefix", "a/b", "..", "evil\x1b[31m"])
+@pytest.mark.parametrize("prefix", ["../../X", "ABS", "a/b", "..", "evil\x1b[31m"])
 def test_generate_prefix_cannot_escape_out(tmp_path, capsys, prefix):
-    out = tmp_path / "out" / "g"
+    work = tmp_path / "work"
+    out = work / "out" / "g"
+    prefix = str(tmp_path / "abs-prefix") if prefix == "ABS" else prefix
     rc, _, err = cli(capsys, "generate", "--count", "1", "--size", "5x5", "--users", "1", "--prefix", prefix,
                      "--out", out)
     assert_one_line_error(rc, err, "--prefix")
-    assert sorted(p.name for p in tmp_path.iterdir()) == [] or not any(tmp_path.rglob("*.json"))
-    assert not Path("/tmp/abs-prefix-n01-00.json").exists()
+    assert not list(tmp_path.rglob("*.json"))  # nothing written, inside --out or outside
 
 
 def test_generate_refuses_to_overwrite_other_instances(tmp_path, capsys):

@@ -79,10 +79,10 @@ def main(args) -> int:
         import_ray()  # before loading anything: say how to install Ray if it is missing
     load_solver_modules()
     specs = [parse_spec(s) for s in args.solver]
-    check_paths({"--db": args.db, "--db's -wal": db_files(args.db)[1], "--db's -shm": db_files(args.db)[2],
-                 **{f"{s.name}:out=": v for s in specs for k, v in s.params if k == "out"}},
+    check_paths({f"{s.name}:out=": v for s in specs for k, v in s.params if k == "out"},
                 {"PATH": list(args.paths), "--config": args.config,
-                 **{f"{s.name}:model=": v for s in specs for k, v in s.params if k == "model"}})
+                 **{f"{s.name}:model=": v for s in specs for k, v in s.params if k == "model"}},
+                databases=dict(zip(("--db", "--db's -wal", "--db's -shm"), db_files(args.db))))
     instances = load_instances(args.paths)
     executor = make_executor(args.executor, workers=args.workers, retries=args.retries,
                              memory_limit=args.memory_limit, address=args.address)

@@ -9,7 +9,7 @@ from lavp_bench.commands.argtypes import dpi, non_negative_int
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import load_instance
-from lavp_bench.model.outputs import check_paths, check_target, db_files, printable
+from lavp_bench.model.outputs import check_paths, db_files, printable
 from lavp_bench.reports.draw import draw_instance
 from lavp_bench.reports.style import FORMATS
 from lavp_bench.reports.tables import solver_label
@@ -45,7 +45,6 @@ def main(args) -> int:
     suffix = Path(args.out).suffix.lstrip(".")
     if suffix not in FORMATS:  # `--out r.txt` used to write r.png; `--out /dev/full` /dev/full.png
         raise LavpError(f"--out {printable(args.out)}: a picture file ends in {', '.join('.' + f for f in FORMATS)}")
-    check_target(args.out, what="picture")
     check_paths({"--out": args.out}, {"INSTANCE": args.instance, **({"--db": db_files(args.db)} if args.db else {})})
     inst = load_instance(args.instance)
     if not inst.is_grid:

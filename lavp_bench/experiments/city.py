@@ -27,6 +27,7 @@ from lavp_bench.experiments.common import (
 )
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.headers import bench_header, machine
 from lavp_bench.reports.plots import line_plot
 from lavp_bench.reports.stats import fmt, mean
@@ -135,7 +136,7 @@ def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: 
             "blocked cells (and a continuous path through their shared corner); without it neither may.",
             "## Summary\n\n" + "\n".join(summary), markdown_table(header, table)]
     md = out / "city.md"
-    md.write_text("\n\n".join(text) + "\n")
+    write_text(md, "\n\n".join(text) + "\n")
     written["city.md"] = md
     series: dict[str, dict[float, float]] = defaultdict(dict)
     for (m, cc, n), ps in groups.items():
@@ -147,6 +148,6 @@ def _city_reports(rows: list[dict], instances: list[Instance], out: Path, meta: 
               title="What the 8-connected grid costs (city maps)", logy=False)
     if p:
         written["city_gap.png"] = p
-    (out / "city_meta.json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
+    write_text(out / "city_meta.json", json.dumps(meta, indent=1, default=str) + "\n")
     written["city_meta.json"] = out / "city_meta.json"
     return written

@@ -21,6 +21,7 @@ from lavp_bench.harness import SweepSummary, make_executor, run_sweep
 from lavp_bench.harness.store import REPORT_COLUMNS, ResultStore
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.outputs import atomic_output
 from lavp_bench.model.solver import parse_spec
 from lavp_bench.reports.headers import commit_label, machine
 from lavp_bench.reports.stats import fmt, fmt_s, mean
@@ -300,7 +301,7 @@ def mean_series(rows: list[dict[str, Any]], xkey: Callable[[dict], float], ykey:
 
 def write_table_csv(path: Path, header: Sequence[str], table: Sequence[Sequence[Any]]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
+    with atomic_output(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(table)

@@ -38,6 +38,7 @@ from lavp_bench.experiments.common import (
 )
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances, parse_instance
+from lavp_bench.model.outputs import write_text
 from lavp_bench.model.solver import parse_spec, solver_names
 from lavp_bench.reports.headers import bench_header, machine
 from lavp_bench.reports.plots import line_plot
@@ -240,7 +241,7 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
     traces = [{"instance": r["instance"], "n_users": r["n_users"], "solver": row_label(r),
                "trace": json.loads(r["stats"]).get("trace") if r.get("stats") else None}
               for r in sorted(rows, key=run_order) if r["solver"] == "exact"]
-    (out / "exact_traces.json").write_text(json.dumps(traces, separators=(",", ":")) + "\n")
+    write_text(out / "exact_traces.json", json.dumps(traces, separators=(",", ":")) + "\n")
     written["exact_traces.json"] = out / "exact_traces.json"
     budget = f"budget {cfg.budget:g} s per run, {host}"
     for name, s in series.items():
@@ -277,9 +278,9 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
             "## Time to proof\n\n" + markdown_table(ph, pt),
             "## Heuristics against the proof or the bound\n\n" + markdown_table(hh, ht)]
     md = out / "exact.md"
-    md.write_text("\n\n".join(text) + "\n")
+    write_text(md, "\n\n".join(text) + "\n")
     written["exact.md"] = md
-    (out / "exact_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
+    write_text(out / "exact_meta.json", json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
     written["exact_meta.json"] = out / "exact_meta.json"
     return written
 

@@ -21,6 +21,7 @@ from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.harness import run_sweep
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.outputs import atomic_output, write_text
 from lavp_bench.reports.draw import draw_instance
 from lavp_bench.reports.plots import plot_distance_vs_users, plot_training_curve
 from lavp_bench.reports.stats import fmt
@@ -131,7 +132,7 @@ def _table2(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
             fmt(PAPER_TABLE2["dlaco_distance"][case - 1]), fmt(PAPER_TABLE2["dqn_distance"][case - 1]),
         ])
     csv_path = out / "table2.csv"
-    with csv_path.open("w", newline="") as f:
+    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         col = header.index("DL-ACO time s")  # the CSV keeps seconds as numbers (the markdown shows ms below 5 ms)
@@ -153,7 +154,7 @@ def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     hashes = {(i.content_hash, i.name) for i in groups["fig7"]}
     sel = [r for r in rows if (r["instance_hash"], r["instance"]) in hashes]
     csv_path = out / "fig7.csv"
-    with csv_path.open("w", newline="") as f:
+    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["solver", "n_users", "instances", "mean_distance", "std_distance", "mean_gap_pct"])
         for solver in sorted({r["solver"] for r in sel}):
@@ -182,7 +183,7 @@ def _fig4(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     runs = sorted((r for r in _runs(rows, inst, "dqn") if r.get("stats")), key=lambda r: r["seed"])
     rewards = json.loads(runs[0]["stats"]).get("episode_rewards", []) if runs else []
     csv_path = out / "fig4.csv"
-    with csv_path.open("w", newline="") as f:
+    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["episode", "accumulated_reward"])
         w.writerows([k + 1, f"{v:.6f}"] for k, v in enumerate(rewards))
@@ -284,5 +285,5 @@ def _summary(rows: list[dict], groups: dict, out: Path, *, budget: Budget, wall_
             ["instance", "solver", "seed", "status", "message"],
             [[r["instance"], r["solver"], r["seed"], r["status"], (r["message"] or "")[:120]] for r in failed]), ""]
     path = out / "summary.md"
-    path.write_text("\n".join(text))
+    write_text(path, "\n".join(text))
     return path

@@ -81,6 +81,7 @@ from lavp_bench.experiments.common import (
 )
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, read_movingai
+from lavp_bench.model.outputs import atomic_output, write_text
 from lavp_bench.model.solver import parse_spec
 from lavp_bench.reports.headers import bench_header, machine
 from lavp_bench.reports.plots import line_plot, pyplot
@@ -251,7 +252,7 @@ def _dp_memory(users: list[Instance], cfg: ScaleConfig, path: Path) -> dict[int,
             continue
         rec = _probe_in_subprocess(shortest_paths(inst).dist, n)
         done[n] = {**rec, "instance": inst.name, "instance_hash": inst.content_hash}
-        path.write_text(json.dumps({str(k): v for k, v in sorted(done.items())}, indent=1) + "\n")
+        write_text(path, json.dumps({str(k): v for k, v in sorted(done.items())}, indent=1) + "\n")
     return {n: done[n] for n in firsts if n in done}
 
 
@@ -349,9 +350,9 @@ def _scale_reports(rows: list[dict], plan: list[PlanEntry], cfg: ScaleConfig, dp
                      "time limit, OMPL spends its time per pair on every pair without a straight line (see above). "
                      "The DP grows exponentially, see its per-user factor above.\n\n" + markdown_table(gh, gt))
     md = out / "scale.md"
-    md.write_text("\n\n".join(parts) + "\n")
+    write_text(md, "\n\n".join(parts) + "\n")
     written["scale.md"] = md
-    (out / "scale_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
+    write_text(out / "scale_meta.json", json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
     written["scale_meta.json"] = out / "scale_meta.json"
     return written
 
@@ -490,7 +491,8 @@ def _dp_section(urows: list[dict], cfg: ScaleConfig, dp_mem: dict[int, dict], ou
             a.grid(alpha=0.3, which="both")
             a.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(out / "dp.png", dpi=110)
+        with atomic_output(out / "dp.png", what="figure") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
         plt.close(fig)
         written["dp.png"] = out / "dp.png"
     return written

@@ -30,6 +30,7 @@ import numpy as np
 
 from lavp_bench.harness import solve
 from lavp_bench.model.instance import Instance, load_instance, read_movingai
+from lavp_bench.model.outputs import write_text
 from lavp_bench.model.solver import get_solver_class, register, solver_names
 from lavp_bench.reports.headers import commit_label, machine
 from lavp_bench.sets.generate import draw_instance, draw_on
@@ -187,7 +188,7 @@ def run_spotnet_bench(out: str | Path, *, quick: bool = False, command: str = ""
     meta = {"command": command, "commit": commit_label(), "machine": machine(), "wall_s": time.perf_counter() - t0,
             "torch_threads": 1}
     doc = json.dumps({"meta": meta, "heldout": held, "transfer": trans}, indent=1).replace(f"{REPO}/", "")
-    (out / "heldout.json").write_text(doc + "\n")
+    write_text(out / "heldout.json", doc + "\n")
     return write_readme(out)
 
 
@@ -197,7 +198,7 @@ def write_readme(out: str | Path) -> Path:
     doc = json.loads((out / "heldout.json").read_text())
     rl4co = out / "rl4co.json"
     extra = [json.loads(rl4co.read_text())] if rl4co.exists() else []
-    (out / "README.md").write_text(readme(doc["heldout"], doc["transfer"], extra, doc["meta"]))
+    write_text(out / "README.md", readme(doc["heldout"], doc["transfer"], extra, doc["meta"]))
     return out / "README.md"
 
 

@@ -31,6 +31,7 @@ from lavp_bench.experiments.common import (
 )
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.headers import bench_header, machine
 from lavp_bench.reports.plots import line_plot
 from lavp_bench.reports.stats import fmt_s, mean
@@ -191,7 +192,7 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
             + markdown_table(gh, gt),
             "## Time by size (solver prep + solve, seconds)\n\n" + markdown_table(th, tt)]
     md = out / "tsppd.md"
-    md.write_text("\n\n".join(text) + "\n")
+    write_text(md, "\n\n".join(text) + "\n")
     written["tsppd.md"] = md
     gaps = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"], lambda r: r.get("gap_pct"))
     p = line_plot(gaps, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
@@ -203,6 +204,6 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
               title="Grubhub TSPPD: time by size", order=order)
     if p:
         written["tsppd_time.png"] = p
-    (out / "tsppd_meta.json").write_text(json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
+    write_text(out / "tsppd_meta.json", json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
     written["tsppd_meta.json"] = out / "tsppd_meta.json"
     return written

@@ -390,7 +390,7 @@ def read_movingai(path: str | Path) -> np.ndarray:
             header[parts[0]] = parts[1]
         elif parts:
             # the line itself is not echoed: it may be any file's content (a password file, a 5 MB line)
-            raise InstanceError(f"line {i + 1}: not a Moving AI header line (expected 'type octile', "
+            raise InstanceError(f"line {i + 1}: bad header line (a Moving AI header is 'type octile', "
                                 "'height H', 'width W', then 'map')", source=str(path))
         i += 1
     try:

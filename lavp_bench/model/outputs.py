@@ -65,29 +65,35 @@ def db_files(db: PathLike) -> list[Path]:
     return [db, db.with_name(db.name + "-wal"), db.with_name(db.name + "-shm")]
 
 
-def check_paths(outputs: Mapping[str, PathLike | None], inputs: Mapping[str, PathLike | list | None] | None = None
-                ) -> None:
-    """Refuse outputs that are an input or another output of the same command.
+def check_paths(outputs: Mapping[str, PathLike | None], inputs: Mapping[str, PathLike | list | None] | None = None,
+                *, databases: Mapping[str, PathLike | None] | None = None) -> None:
+    """Refuse outputs that are an input or another output of the same command, and outputs that
+    :func:`check_target` refuses (devices, folders, dbs), before anything is written.
 
     ``outputs`` / ``inputs`` map what names a path (``--csv``, ``DB``) to it (None: not given);
     an input may map to a list of paths (a db and its ``-wal``/``-shm`` files, instance files).
+    ``databases``: results dbs the command writes (``run --db``): checked for aliasing only (the
+    store checks the file itself).
     """
+    dbs = [(k, os.fspath(v)) for k, v in (databases or {}).items() if v is not None]
     outs = [(k, os.fspath(v)) for k, v in outputs.items() if v is not None]
     ins = []
     for k, v in (inputs or {}).items():
         for p in (v if isinstance(v, list) else [v]):
             if p is not None:
                 ins.append((k, os.fspath(p)))
-    for i, (name, path) in enumerate(outs):
+    for i, (name, path) in enumerate(dbs + outs):
         if "\0" in path:
             raise LavpError(f"{name}: the path holds a NUL character")
         for in_name, in_path in ins:
             if same_file(path, in_path):
                 raise LavpError(f"{printable(path)}: {name} is the input {in_name} ({printable(in_path)}) of this "
                                 "command: refusing to overwrite it")
-        for other, other_path in outs[:i]:
+        for other, other_path in (dbs + outs)[:i]:
             if same_file(path, other_path):
                 raise LavpError(f"{printable(path)}: {other} and {name} name the same file: give each its own")
+    for name, path in outs:  # a device, folder or db is refused before anything is written
+        check_target(path, what=name)
 
 
 def check_target(path: PathLike, *, what: str = "output") -> Path:
@@ -108,7 +114,17 @@ def check_target(path: PathLike, *, what: str = "output") -> Path:
     if not stat.S_ISREG(st.st_mode):
         kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a device, FIFO or socket)"
         raise LavpError(f"{printable(path)}: {kind}: refusing to write {what} there")
+    if _is_sqlite(path):  # a results db is never replaced by a report, figure or baseline
+        raise LavpError(f"{printable(path)}: a SQLite database (a results db?): refusing to replace it with {what}")
     return path
+
+
+def _is_sqlite(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return f.read(16) == b"SQLite format 3\0"
+    except OSError:
+        return False
 
 
 def _umask_mode() -> int:

@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.outputs import atomic_output
 from lavp_bench.rl.env import InstanceTable, VectorLAVPEnv, encode_status
 from lavp_bench.rl.shaping import potential_table
 from solvers.dqn.config import _FUSED, DQNConfig
@@ -320,7 +321,7 @@ def write_curve(rewards: Sequence[float], out: str | Path, title: str = "DQN tra
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     csv_path, png_path = out.with_suffix(".csv"), out.with_suffix(".png")
-    with csv_path.open("w", newline="") as f:
+    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["episode", "reward"])
         w.writerows((i + 1, f"{r:.6g}") for i, r in enumerate(rewards))
@@ -336,7 +337,8 @@ def write_curve(rewards: Sequence[float], out: str | Path, title: str = "DQN tra
     ax.set_ylabel("accumulated reward")
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(png_path, dpi=120)
+    with atomic_output(png_path, what="figure") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
     return csv_path, png_path
 
