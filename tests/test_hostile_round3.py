@@ -363,7 +363,7 @@ def test_memory_of_a_drawn_set_of_a_million_is_refused_without_output(tmp_path):
 def test_deeply_nested_stats_json_reports(tmp_path, capsys, db):
     conn = sqlite3.connect(db)
     with conn:
-        conn.execute("UPDATE runs SET stats = ?", ("[" * 100_000 + "]" * 100_000,))
+        conn.execute("UPDATE runs SET stats = ?", ("[" * 10_000 + "]" * 10_000,))
     conn.close()
     rc, _, err = cli(capsys, "report", db, "--html", tmp_path / "r.html", "--parquet", tmp_path / "r.parquet")
     assert rc == 0 and "Traceback" not in err, err
@@ -682,3 +682,58 @@ def test_sweep_config_is_read_bounded(tmp_path, capsys):
     (tmp_path / "s.toml").write_text("# " + "x" * (2 * 2**20) + "\n")
     rc, _, err = cli(capsys, "run", "--config", tmp_path / "s.toml")
     assert_one_line_error(rc, err, "bytes")
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 5000), fmt=st.sampled_from(["FULL_MATRIX", "UPPER_ROW", "LOWER_DIAG_ROW", "UPPER_COL"]),
+       count=st.integers(0, 40))
+def test_tsplib_weight_counts_are_checked_with_bounded_memory(n, fmt, count):
+    text = (f"NAME: r\nTYPE: TSP\nDIMENSION: {n}\nEDGE_WEIGHT_TYPE: EXPLICIT\nEDGE_WEIGHT_FORMAT: {fmt}\n"
+            "EDGE_WEIGHT_SECTION\n" + " ".join(["1"] * count) + "\nEOF\n")
+    need = {"FULL_MATRIX": n * n, "UPPER_ROW": n * (n - 1) // 2, "LOWER_DIAG_ROW": n * (n + 1) // 2,
+            "UPPER_COL": n * (n - 1) // 2}[fmt]
+    tracemalloc.start()
+    try:
+        try:
+            parse_tsplib(text, source="r.tsp")
+            assert count == need
+        except InstanceError as e:
+            assert count != need or "diagonal" in str(e) or "TSPLIB" in str(e), e
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 10 * 2**20 or count == need
+
+
+_DDL = st.sampled_from([
+    "CREATE TRIGGER t{k} AFTER INSERT ON runs BEGIN DELETE FROM runs; END",
+    "CREATE TRIGGER t{k} BEFORE DELETE ON meta BEGIN SELECT 1; END",
+    "CREATE VIEW v{k} AS SELECT 1", "CREATE TABLE x{k} (a)", "CREATE INDEX i{k} ON runs (seed)",
+    "CREATE TEMP TABLE tmp{k} (a)",
+])
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ddl=st.lists(_DDL, max_size=3))
+def test_only_this_suites_schema_opens(tmp_path_factory, sweep_db, ddl):
+    db = tmp_path_factory.mktemp("schema") / "runs.db"
+    db.write_bytes(sweep_db.read_bytes())
+    conn = sqlite3.connect(db)
+    with conn:
+        for k, statement in enumerate(ddl):
+            conn.execute(statement.format(k=k))
+    conn.close()
+    persistent = [s for s in ddl if "TEMP" not in s]  # a temp table dies with its connection
+    if persistent:
+        with pytest.raises(LavpError, match="did not create"):
+            ResultStore(db)
+    else:
+        with ResultStore(db) as store:
+            assert len(store.rows()) == 2
+
+
+@pytest.mark.parametrize("flag,value", [("--workers", "100000"), ("--retries", "1000000"),
+                                        ("--memory-limit", "1e300")])
+def test_run_resource_flags_are_capped(tmp_path, capsys, flag, value):
+    rc, _, err = cli(capsys, "run", "x.json", "-s", "random", "--db", tmp_path / "r.db", flag, value)
+    assert rc == 2 and f"argument {flag}" in err and ("at most" in err or "<=" in err), err

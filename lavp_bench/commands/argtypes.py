@@ -8,7 +8,7 @@ import argparse
 import math
 from collections.abc import Callable
 
-from lavp_bench.model.limits import MAX_DPI, MAX_SEEDS, MAX_TIME_LIMIT_S
+from lavp_bench.model.limits import MAX_DPI, MAX_MEMORY_MIB, MAX_RETRIES, MAX_SEEDS, MAX_THREADS, MAX_TIME_LIMIT_S
 
 
 def integer(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
@@ -62,3 +62,9 @@ dpi = integer(1, MAX_DPI)
 seed_count = integer(1, MAX_SEEDS)
 #: ``--time-limit``: seconds per run.
 time_limit = number(0.0, maximum=MAX_TIME_LIMIT_S)
+#: ``--workers``: worker processes (0: in process).
+worker_count = integer(0, MAX_THREADS)
+#: ``--retries``: tries of a run whose worker was lost.
+retry_count = integer(0, MAX_RETRIES)
+#: ``--memory-limit``: MiB per run.
+memory_mib = number(0.0, maximum=MAX_MEMORY_MIB)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 
-from lavp_bench.commands.argtypes import non_negative_int, positive_int, positive_number
+from lavp_bench.commands.argtypes import non_negative_int, positive_int, positive_number, worker_count
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -38,7 +38,7 @@ def _sweep_args(p, name: str, *, workers: int | None = None) -> None:
     """The flags every sweep benchmark shares: output folder, db, worker count, progress."""
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--db", metavar="FILE", help=f"results db (default OUT/{name}.db)")
-    p.add_argument("--workers", type=non_negative_int, default=workers, metavar="W",
+    p.add_argument("--workers", type=worker_count, default=workers, metavar="W",
                    help=f"worker processes (default {2 if workers is None else workers})")
     p.add_argument("--no-progress", action="store_true")
 

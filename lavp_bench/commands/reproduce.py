@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from lavp_bench.commands.argtypes import non_negative_int
+from lavp_bench.commands.argtypes import worker_count
 from lavp_bench.experiments.paper import BUDGETS, reproduce_paper
 
 
@@ -14,7 +14,7 @@ def add_parser(sub) -> None:
     p.add_argument("paper", choices=["paper"], help="which experiments (only the source paper for now)")
     p.add_argument("--budget", choices=sorted(BUDGETS), default="small",
                    help="small: minutes on 2 cores; full: the paper's 3500 DQN episodes (default small)")
-    p.add_argument("--workers", type=non_negative_int, default=2, metavar="W", help="worker processes (default 2)")
+    p.add_argument("--workers", type=worker_count, default=2, metavar="W", help="worker processes (default 2)")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=main)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from lavp_bench.commands.argtypes import non_negative_int, positive_number, seed_count, time_limit
+from lavp_bench.commands.argtypes import memory_mib, retry_count, seed_count, time_limit, worker_count
 from lavp_bench.harness import load_solver_modules, make_executor, run_sweep
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import load_instances
@@ -24,16 +24,16 @@ def add_parser(sub) -> None:
     p.add_argument("--seeds", type=seed_count, default=None, metavar="K", help="seeds 0..K-1 per stochastic solver (default 1)")
     p.add_argument("--time-limit", type=time_limit, default=None, metavar="S", help="per-run wall limit in seconds; "
                    "a run past it is killed and recorded as timeout")
-    p.add_argument("--memory-limit", type=positive_number, default=None, metavar="MIB", help="per-run resident memory limit "
+    p.add_argument("--memory-limit", type=memory_mib, default=None, metavar="MIB", help="per-run resident memory limit "
                    "in MiB (the worker process, interpreter included); a run past it is killed and recorded as memout")
-    p.add_argument("--retries", type=non_negative_int, default=None, metavar="R", help="times a run is retried when its worker "
+    p.add_argument("--retries", type=retry_count, default=None, metavar="R", help="times a run is retried when its worker "
                    "process (or Ray worker/node) is lost mid-run, before it is recorded as error (default 1)")
     p.add_argument("--executor", choices=("local", "ray"), default=None,
                    help="local: worker processes on this machine (default); ray: one Ray task per run "
                         "(needs pip install 'lavp-bench[ray]')")
     p.add_argument("--address", default=None, metavar="ADDR", help="with --executor ray: the Ray cluster to join "
                    "(auto, HOST:6379, ray://HOST:10001); without it a local Ray instance is started")
-    p.add_argument("--workers", type=non_negative_int, default=None, metavar="W", help="local: worker processes (default 1; "
+    p.add_argument("--workers", type=worker_count, default=None, metavar="W", help="local: worker processes (default 1; "
                    "0 = in this process, no isolation); ray: at most W runs in flight (default: twice the "
                    "cluster's CPUs; a local Ray instance gets W CPUs)")
     p.add_argument("--db", metavar="FILE", help="SQLite results database (created if missing)")

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.model.errors import LavpError
-from lavp_bench.model.limits import MAX_SEEDS, MAX_TIME_LIMIT_S
+from lavp_bench.model.limits import MAX_MEMORY_MIB, MAX_RETRIES, MAX_SEEDS, MAX_THREADS, MAX_TIME_LIMIT_S
 from lavp_bench.model.outputs import printable
 from lavp_bench.model.reading import read_text
 
@@ -67,9 +67,10 @@ def load_sweep_config(path: str | Path) -> dict[str, Any]:
     for key, ok, what in (("seeds", lambda v: isinstance(v, list) or 1 <= v <= MAX_SEEDS, f"a count 1..{MAX_SEEDS:,}"),
                           ("time_limit", lambda v: math.isfinite(v) and 0 < v <= MAX_TIME_LIMIT_S,
                            f"a number of seconds in (0, {MAX_TIME_LIMIT_S:,.0f}]"),
-                          ("memory_limit", lambda v: math.isfinite(v) and v > 0, "a positive number of MiB"),
-                          ("workers", lambda v: v >= 0, "an integer >= 0"),
-                          ("retries", lambda v: v >= 0, "an integer >= 0")):
+                          ("memory_limit", lambda v: math.isfinite(v) and 0 < v <= MAX_MEMORY_MIB,
+                           f"a number of MiB in (0, {MAX_MEMORY_MIB:,.0f}]"),
+                          ("workers", lambda v: 0 <= v <= MAX_THREADS, f"an integer in 0..{MAX_THREADS}"),
+                          ("retries", lambda v: 0 <= v <= MAX_RETRIES, f"an integer in 0..{MAX_RETRIES}")):
         if key in doc and not ok(doc[key]):
             raise LavpError(f"{path}: {key} must be {what}, got {printable(repr(doc[key]), limit=60)}")
     for key in ("instances", "solvers", "db", "address", "executor"):

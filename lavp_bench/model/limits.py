@@ -19,5 +19,10 @@ MAX_FIGURE_PIXELS = 100_000_000
 MAX_DRAWN_INSTANCES = 100_000
 #: Runs one sweep plans (instances x solvers x seeds).
 MAX_PLANNED_RUNS = 1_000_000
-#: CPU threads or workers a solver option may ask for (``threads=``, ``workers=``).
+#: CPU threads or workers a solver option may ask for (``threads=``, ``workers=``), and worker
+#: processes of a sweep (``--workers``).
 MAX_THREADS = 256
+#: Times a lost run is retried (``--retries``).
+MAX_RETRIES = 100
+#: Per-run memory limit in MiB (``--memory-limit``): 1 TiB.
+MAX_MEMORY_MIB = 2.0**20
