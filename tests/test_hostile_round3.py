@@ -436,7 +436,10 @@ def test_bad_model_file_is_one_error_before_the_sweep(tmp_path, capsys, solver, 
 def test_model_of_the_wrong_kind_is_refused():
     with pytest.raises(SolverSpecError, match="not a DQN model file"):
         parse_spec(f"dqn:model={SPOTNET_MODEL}")
+    with pytest.raises(SolverSpecError, match="not a spotnet model file"):
+        parse_spec(f"spotnet:model={REPO / 'results/dqn/model.pt'}")
     assert parse_spec(f"spotnet:model={SPOTNET_MODEL}").name == "spotnet"  # the right kind still loads
+    assert parse_spec(f"dqn:model={REPO / 'results/dqn/model.pt'}").name == "dqn"
 
 
 def test_dqn_device_cuda_without_cuda_is_refused():

@@ -104,7 +104,7 @@ def test_table2_times_in_ms_where_seconds_round_to_zero():
 def test_portable_model_paths(tmp_path):
     model = tmp_path / "proj" / "m" / "model.pt"
     model.parent.mkdir(parents=True)
-    model.write_bytes(b"weights")
+    model.write_bytes((REPO / "results/dqn/model.pt").read_bytes())  # model= files are checked: a real one
     spec = parse_spec(f"dqn:model={model}")
     assert str(portable_spec(spec, tmp_path / "proj")) == "dqn:model=m/model.pt"
     assert portable_spec(spec, tmp_path / "elsewhere") is spec

@@ -98,7 +98,8 @@ def check_paths(outputs: Mapping[str, PathLike | None], inputs: Mapping[str, Pat
 
 def check_target(path: PathLike, *, what: str = "output") -> Path:
     """``path`` as a file this suite may (re)place: absent, or a regular file (a symlink to one
-    counts); a device, FIFO, socket, folder or dangling symlink is refused."""
+    counts) that is not a SQLite database; a device, FIFO, socket, folder, dangling symlink or db is
+    refused (only the results store writes a db, and never through this module)."""
     path = Path(path)
     if "\0" in str(path):
         raise LavpError(f"{what}: the path holds a NUL character")
