@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
-    check_paths({"OUT": args.out}, {"DB": db_files(args.db)})
+    check_paths({}, {"DB": db_files(args.db)}, databases={"OUT": args.out})  # a new db: the store refuses an existing file
     with ResultStore(args.db, create=False) as store:
         n = len(store.run_statuses())
         store.export(args.out)
