@@ -296,8 +296,8 @@ def test_model_fifo_does_not_hang(tmp_path, capsys):
     (["show", "x.json", "--out", "x.png", "--dpi", "0"], "--dpi"),
     (["generate", "--users", "1-1000000000000", "--out", "g"], "--users"),
 ])
-def test_caps_on_flags(tmp_path, capsys, argv, words):
-    os.chdir(tmp_path)
+def test_caps_on_flags(tmp_path, capsys, monkeypatch, argv, words):
+    monkeypatch.chdir(tmp_path)
     with deadline(20):
         rc, _, err = cli(capsys, *argv)
     assert rc == 2 and words in err and "Traceback" not in err, err
