@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, grid_doc, run_cli, write_json
+from helpers import REPO, grid_doc, run_cli, write_json
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_hostile_inputs import assert_one_line_error, deadline
@@ -33,7 +33,8 @@ from lavp_bench.model.outputs import (
     write_text,
 )
 from lavp_bench.model.solver import parse_spec
-from lavp_bench.reports.tables import markdown_report, write_csv
+from lavp_bench.reports.markdown import markdown_report
+from lavp_bench.reports.tables import write_csv
 from lavp_bench.sets.tsplib import parse_tsplib
 
 GRID = grid_doc(["....", "....", "...."], (0, 0), (2, 3), [((0, 3), (2, 0))], name="h3")

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+from typing import Any
 
 from lavp_bench.commands.argtypes import dpi, non_negative_int
 from lavp_bench.harness.store import ResultStore
@@ -28,12 +28,10 @@ def add_parser(sub) -> None:
     p.set_defaults(func=main)
 
 
-def _walk(row: dict, db: str) -> list:
-    """The stored walk of ``row``: a list of ``[x, y]`` cells, else one error naming the db and run."""
-    try:
-        walk = json.loads(row["walk"] or "null")
-    except (ValueError, RecursionError):
-        walk = None
+def _walk(row: Any, db: str) -> list:
+    """The stored walk of ``row`` (decoded by the store): a list of ``[x, y]`` cells, else one error
+    naming the db and run (JSON nested too deep comes back as its text)."""
+    walk = row["walk"]
     if not (isinstance(walk, list) and all(isinstance(c, list) and len(c) == 2 and all(
             isinstance(v, int) and not isinstance(v, bool) for v in c) for c in walk)):
         raise LavpError(f"{printable(db)}: the walk of run {printable(row['run_key'], limit=80)} is damaged "

@@ -1,7 +1,7 @@
 """``lavp-bench bench exact``: time to proof of the exact sequencing methods by size, side by side.
 
 On the Grubhub TSPPD set and on Euclidean instances drawn as the TSPPD literature draws them
-(:func:`lavp_bench.algorithms.euclidean.draw_euclidean`), one run per (method, instance): the DP
+(:func:`lavp_bench.sets.euclidean.draw_euclidean`), one run per (method, instance): the DP
 (``exact:method=dp``, up to ``dp_max_users``), branch-and-cut with separated cuts, the same MIP
 without them (``cuts=false``, the plain MIP) and CP-SAT, each within ``budget`` seconds; OR-Tools
 routing (and VROOM where that solver is installed) as heuristic rows, with their gap to the proof
@@ -14,36 +14,26 @@ from __future__ import annotations
 import json
 import math
 import statistics
-import time
 from collections import defaultdict
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.algorithms.euclidean import draw_euclidean
-from lavp_bench.experiments.common import (
-    DEFAULT_TSPPD,
-    RUNS_CSV_COLUMNS,
-    BenchResult,
-    PlanEntry,
-    bench_meta,
-    plan_order,
-    planned_rows,
-    row_label,
-    run_order,
-    run_plan,
-    setting_label,
-    solver_time,
-    write_table_csv,
-)
+from lavp_bench.experiments import driver
+from lavp_bench.experiments.presets import RUNS_CSV_COLUMNS
+from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances, parse_instance
 from lavp_bench.model.outputs import write_text
 from lavp_bench.model.solver import parse_spec, solver_names
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot
-from lavp_bench.reports.stats import fmt, fmt_s
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.stats import fmt, fmt_s, solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, setting_label, write_csv, write_table_csv
+from lavp_bench.sets.euclidean import draw_euclidean
+from lavp_bench.sets.shipped import DEFAULT_TSPPD
 
 #: The roles of the plan, in table order; ``heuristic`` rows are never counted as proofs.
 PROVERS = ("dp", "branch-and-cut", "mip", "cpsat")
@@ -126,35 +116,38 @@ def exact_plan(cfg: ExactBenchConfig, sets: dict[str, list[Instance]]) -> list[P
     return [(s, i) for s, i in plan if i]
 
 
+class ExactBench(driver.Experiment):
+    """``bench exact`` as :class:`ExactBenchConfig` says."""
+
+    name = "exact"
+
+    def __init__(self, cfg: ExactBenchConfig, command: str) -> None:
+        self.cfg, self.command, self.workers = cfg, command, cfg.workers
+        self.time_limit = 1.25 * cfg.budget + 30  # the provers' budget plus the path layer and the hand-over
+
+    def instances(self) -> dict[str, list[Instance]]:
+        return exact_instances(self.cfg)
+
+    def plan(self, instances: dict[str, list[Instance]]) -> list[PlanEntry]:
+        return exact_plan(self.cfg, instances)
+
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
+        set_of = {i.content_hash: name for name, insts in done.instances.items() for i in insts}
+        return _reports(done.rows, done.plan, self.cfg, set_of, done.out, done.meta, self.command)
+
+
 def run_exact_bench(out: str | Path, cfg: ExactBenchConfig = EXACT_FULL, *, db: str | Path | None = None,
-                    progress: bool = True, command: str = "lavp-bench bench exact") -> BenchResult:
+                    progress: bool = True, command: str = "lavp-bench bench exact") -> driver.BenchResult:
     """Run (or resume) the benchmark into ``db`` (default ``OUT/exact.db``) and write ``exact.md``,
     ``exact_proof.csv``, ``exact_heuristics.csv``, ``exact_traces.json``, ``runs.csv`` and the plots."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "exact.db"
-    sets = exact_instances(cfg)
-    plan = exact_plan(cfg, sets)
-    result = BenchResult()
-    # the kill limit leaves the provers their budget plus the path layer and the hand-over
-    run_plan(plan, db, seeds=1, workers=cfg.workers, time_limit=1.25 * cfg.budget + 30, progress=progress,
-             result=result)
-    if result.interrupted:
-        return result
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    set_of = {i.content_hash: name for name, insts in sets.items() for i in insts}
-    result.written.update(_reports(rows, plan, cfg, set_of, out, meta, command))
-    return result
+    return driver.run_experiment(ExactBench(cfg, command), out, db=db, progress=progress)
 
 
 def _role(label: str, roles: dict[str, str]) -> str:
     return roles.get(label, label)
 
 
-def time_to_proof(rows: list[dict[str, Any]]) -> float | None:
+def time_to_proof(rows: Rows) -> float | None:
     """Median seconds to proof, a run without proof counting as never (None unless over half proved)."""
     times = sorted(solver_time(r) if r["status"] == "ok" and r.get("proven_optimal") else math.inf for r in rows)
     if not times:
@@ -163,7 +156,7 @@ def time_to_proof(rows: list[dict[str, Any]]) -> float | None:
     return med if math.isfinite(med) else None
 
 
-def own_gap_pct(r: dict[str, Any]) -> float | None:
+def own_gap_pct(r: Mapping[str, Any]) -> float | None:
     """A run's certified gap at most, ``100 (distance - own bound) / own bound`` (0 when proven)."""
     if r["status"] != "ok" or r.get("distance") is None:
         return None
@@ -193,13 +186,13 @@ def _summary(pt: list[list[Any]], series: dict[str, dict[str, dict[float, float]
     return lines
 
 
-def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: dict[str, str], out: Path,
+def _reports(rows: Rows, plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: dict[str, str], out: Path,
              meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     specs = method_specs(cfg)
     roles = {setting_label(p.name, p.params_str): role for role, p in ((k, parse_spec(s)) for k, s in specs.items())}
-    by: dict[tuple[str, str, int], list[dict]] = defaultdict(list)
+    by: dict[tuple[str, str, int], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         by[(set_of.get(r["instance_hash"], "?"), row_label(r), r["n_users"])].append(r)
     host = meta["end"]["host"]
@@ -237,11 +230,11 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
                    f"{fmt(statistics.fmean(at_most), 2)} / {fmt(max(at_most), 2)}" if at_most else ""])
     written["exact_proof.csv"] = write_table_csv(out / "exact_proof.csv", ph, pt)
     written["exact_heuristics.csv"] = write_table_csv(out / "exact_heuristics.csv", hh, ht)
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     traces = [{"instance": r["instance"], "n_users": r["n_users"], "solver": row_label(r),
-               "trace": json.loads(r["stats"]).get("trace") if r.get("stats") else None}
-              for r in sorted(rows, key=run_order) if r["solver"] == "exact"]
-    write_text(out / "exact_traces.json", json.dumps(traces, separators=(",", ":")) + "\n")
+               "trace": (r.get("stats") or {}).get("trace")}
+              for r in sorted(rows, key=driver.run_order) if r["solver"] == "exact"]
+    write_text(out / "exact_traces.json", json.dumps(traces, separators=(",", ":")) + "\n", what="traces")
     written["exact_traces.json"] = out / "exact_traces.json"
     budget = f"budget {cfg.budget:g} s per run, {host}"
     for name, s in series.items():
@@ -277,10 +270,7 @@ def _reports(rows: list[dict], plan: list[PlanEntry], cfg: ExactBenchConfig, set
             "## Summary\n\n" + "\n".join(summary),
             "## Time to proof\n\n" + markdown_table(ph, pt),
             "## Heuristics against the proof or the bound\n\n" + markdown_table(hh, ht)]
-    md = out / "exact.md"
-    write_text(md, "\n\n".join(text) + "\n")
-    written["exact.md"] = md
-    write_text(out / "exact_meta.json", json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["exact_meta.json"] = out / "exact_meta.json"
+    written.update(driver.write_markdown(out, "exact", text))
+    written.update(driver.write_meta(out, "exact", meta, cfg))
     return written
 

@@ -10,22 +10,23 @@ measured). An interrupted reproduce resumes: the sweep skips stored runs.
 
 from __future__ import annotations
 
-import csv
-import json
 import statistics
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.harness import run_sweep
+from lavp_bench.harness.record import Rows
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.instance import Instance
-from lavp_bench.model.outputs import atomic_output, write_text
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.draw import draw_instance
 from lavp_bench.reports.plots import plot_distance_vs_users, plot_training_curve
-from lavp_bench.reports.stats import fmt
-from lavp_bench.reports.tables import fmt_time, markdown_table, solver_label, write_csv
+from lavp_bench.reports.stats import fmt, fmt_time
+from lavp_bench.reports.tables import markdown_table, solver_label, write_csv, write_table_csv
 from lavp_bench.sets.paper import FIG5_SPOTS, PAPER_TABLE2, STANDIN_NOTE, paper_instances
 
 
@@ -77,26 +78,26 @@ def reproduce_paper(out: str | Path, *, budget: str = "small", workers: int = 2,
 
 # ------------------------------------------------------------------------------------ helpers
 
-def _ok(rows: list[dict], inst: Instance, solver: str) -> list[dict]:
+def _ok(rows: Rows, inst: Instance, solver: str) -> list[Mapping[str, Any]]:
     return [r for r in rows if r["instance_hash"] == inst.content_hash and r["instance"] == inst.name
             and r["solver"] == solver and r["status"] == "ok"]
 
 
-def _runs(rows: list[dict], inst: Instance, solver: str) -> list[dict]:
+def _runs(rows: Rows, inst: Instance, solver: str) -> list[Mapping[str, Any]]:
     return [r for r in rows if r["instance_hash"] == inst.content_hash and r["instance"] == inst.name
             and r["solver"] == solver]
 
 
-def _mean(rows: list[dict], key: str) -> float | None:
+def _mean(rows: Rows, key: str) -> float | None:
     vals = [r[key] for r in rows if r.get(key) is not None]
     return statistics.fmean(vals) if vals else None
 
 
-def _status(rows_all: list[dict]) -> str:
+def _status(rows_all: list[Mapping[str, Any]]) -> str:
     return rows_all[0]["status"] if rows_all else "not run"
 
 
-def dqn_spec(rows: list[dict]) -> str:
+def dqn_spec(rows: Rows) -> str:
     """The DQN runs' spec with its preset named (``dqn:preset=small``; no preset given = ``tuned``), for
     every DQN label: what each preset observes and is given is tabled in results/dqn/README.md."""
     params = sorted({r["params"] or "" for r in rows if r["solver"] == "dqn"})
@@ -112,7 +113,7 @@ def _table2_cases(groups: dict[str, list[Instance]]) -> list[tuple[int, str, Ins
     return sorted(cases, key=lambda c: (c[0], c[1]))
 
 
-def _table2(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _table2(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     dqn = f"DQN ({dqn_spec(rows)})"
     header = ["case", "instance", "map", "exact optimum", "DL-ACO time s", "DL-ACO distance", "DL-ACO gap %",
               f"{dqn} training s", f"{dqn} testing s", f"{dqn} distance", f"{dqn} gap %", "OR-Tools distance",
@@ -132,44 +133,42 @@ def _table2(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
             fmt(PAPER_TABLE2["dlaco_distance"][case - 1]), fmt(PAPER_TABLE2["dqn_distance"][case - 1]),
         ])
     csv_path = out / "table2.csv"
-    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        col = header.index("DL-ACO time s")  # the CSV keeps seconds as numbers (the markdown shows ms below 5 ms)
-        w.writerows([*line[:col], "" if t is None else t, *line[col + 1:]] for line, t in zip(lines, raw_times))
+    col = header.index("DL-ACO time s")  # the CSV keeps seconds as numbers (the markdown shows ms below 5 ms)
+    write_table_csv(csv_path, header, ([*line[:col], "" if t is None else t, *line[col + 1:]]
+                                       for line, t in zip(lines, raw_times)))
     md = out / "table2.md"
-    md.write_text("# Table II, rerun\n\nPer case: DL-ACO execution time (layer 1 + layer 2) and checked distance, "
-                  "DQN training (prep) and testing (greedy roll-out) time and distance, the exact optimum (DP, "
-                  "proven), each solver's gap to it, and the paper's reported distances. Means over seeds. "
-                  f"Cases 1-3 are the Fig. 5 spot sets, on the empty map and on our stand-in city map; cases 4-5 "
-                  f"are seeded random 3-user sets on the stand-in map. {STANDIN_NOTE} The paper reports DL-ACO "
-                  f"times of {PAPER_TABLE2['dlaco_time_s_range'][0]}-{PAPER_TABLE2['dlaco_time_s_range'][1]} s, DQN "
-                  f"training {PAPER_TABLE2['dqn_train_s']} s and testing {PAPER_TABLE2['dqn_test_s_range'][0]}-"
-                  f"{PAPER_TABLE2['dqn_test_s_range'][1]} s (GTX 1050Ti; different hardware). {PRESETS_NOTE}\n\n"
-                  + markdown_table(header, lines) + "\n")
+    write_text(md, "# Table II, rerun\n\nPer case: DL-ACO execution time (layer 1 + layer 2) and checked distance, "
+                   "DQN training (prep) and testing (greedy roll-out) time and distance, the exact optimum (DP, "
+                   "proven), each solver's gap to it, and the paper's reported distances. Means over seeds. "
+                   f"Cases 1-3 are the Fig. 5 spot sets, on the empty map and on our stand-in city map; cases 4-5 "
+                   f"are seeded random 3-user sets on the stand-in map. {STANDIN_NOTE} The paper reports DL-ACO "
+                   f"times of {PAPER_TABLE2['dlaco_time_s_range'][0]}-{PAPER_TABLE2['dlaco_time_s_range'][1]} s, DQN "
+                   f"training {PAPER_TABLE2['dqn_train_s']} s and testing {PAPER_TABLE2['dqn_test_s_range'][0]}-"
+                   f"{PAPER_TABLE2['dqn_test_s_range'][1]} s (GTX 1050Ti; different hardware). {PRESETS_NOTE}\n\n"
+                   + markdown_table(header, lines) + "\n")
     return {"table2.md": md, "table2.csv": csv_path}
 
 
-def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _fig7(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     hashes = {(i.content_hash, i.name) for i in groups["fig7"]}
     sel = [r for r in rows if (r["instance_hash"], r["instance"]) in hashes]
     csv_path = out / "fig7.csv"
-    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["solver", "n_users", "instances", "mean_distance", "std_distance", "mean_gap_pct"])
-        for solver in sorted({r["solver"] for r in sel}):
-            for n in sorted({r["n_users"] for r in sel}):
-                ok = [r for r in sel if r["solver"] == solver and r["n_users"] == n and r["status"] == "ok"]
-                if not ok:
-                    continue
-                per_inst: dict[str, list[dict]] = {}
-                for r in ok:
-                    per_inst.setdefault(r["instance"], []).append(r)
-                ds = [statistics.fmean(x["distance"] for x in rs) for rs in per_inst.values()]
-                gaps = [r["gap_pct"] for r in ok if r["gap_pct"] is not None]
-                w.writerow([solver, n, len(ds), f"{statistics.fmean(ds):.6f}",
-                            f"{statistics.pstdev(ds) if len(ds) > 1 else 0.0:.6f}",
-                            f"{statistics.fmean(gaps):.4f}" if gaps else ""])
+    table = []
+    for solver in sorted({r["solver"] for r in sel}):
+        for n in sorted({r["n_users"] for r in sel}):
+            ok = [r for r in sel if r["solver"] == solver and r["n_users"] == n and r["status"] == "ok"]
+            if not ok:
+                continue
+            per_inst: dict[str, list[Mapping[str, Any]]] = {}
+            for r in ok:
+                per_inst.setdefault(r["instance"], []).append(r)
+            ds = [statistics.fmean(x["distance"] for x in rs) for rs in per_inst.values()]
+            gaps = [r["gap_pct"] for r in ok if r["gap_pct"] is not None]
+            table.append([solver, n, len(ds), f"{statistics.fmean(ds):.6f}",
+                          f"{statistics.pstdev(ds) if len(ds) > 1 else 0.0:.6f}",
+                          f"{statistics.fmean(gaps):.4f}" if gaps else ""])
+    write_table_csv(csv_path, ["solver", "n_users", "instances", "mean_distance", "std_distance", "mean_gap_pct"],
+                    table)
     plain = [{**r, "params": ""} for r in sel]  # one series per solver family, as in the paper
     specs = ", ".join(sorted({solver_label(r) for r in sel}))  # the legend shows families; the title says which runs
     png = plot_distance_vs_users(plain, out / "fig7.png",
@@ -177,21 +176,19 @@ def _fig7(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
     return {"fig7.csv": csv_path, **({"fig7.png": png} if png else {})}
 
 
-def _fig4(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _fig4(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     """DQN accumulated reward per episode, on the Fig. 5(a) stand-in-map case (first seed)."""
     inst = next(i for i in groups["fig5"] if i.name == "fig5a-city")
     runs = sorted((r for r in _runs(rows, inst, "dqn") if r.get("stats")), key=lambda r: r["seed"])
-    rewards = json.loads(runs[0]["stats"]).get("episode_rewards", []) if runs else []
+    rewards = runs[0]["stats"].get("episode_rewards", []) if runs else []
     csv_path = out / "fig4.csv"
-    with atomic_output(csv_path) as tmp, tmp.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["episode", "accumulated_reward"])
-        w.writerows([k + 1, f"{v:.6f}"] for k, v in enumerate(rewards))
-    png = plot_training_curve(rewards, out / "fig4.png", title=f"DQN ({dqn_spec(rows)}) accumulated reward per episode (Fig. 4, {inst.name})")
+    write_table_csv(csv_path, ["episode", "accumulated_reward"], ([k + 1, f"{v:.6f}"] for k, v in enumerate(rewards)))
+    png = plot_training_curve(rewards, out / "fig4.png", title=f"DQN ({dqn_spec(rows)}) accumulated reward per episode (Fig. 4, {inst.name})",
+                              legend="DQN training")
     return {"fig4.csv": csv_path, "fig4.png": png}
 
 
-def _routes(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
+def _routes(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     written = {}
     for inst in groups["fig5"]:
         case, map_tag = inst.name[4], inst.name.split("-")[1]
@@ -201,22 +198,22 @@ def _routes(rows: list[dict], groups: dict, out: Path) -> dict[str, Path]:
             mine = _ok(rows, inst, solver)
             if mine:
                 best = min(mine, key=lambda r: r["distance"])
-                routes[f"{label} ({best['distance']:.3f})"] = json.loads(best["walk"])
+                routes[f"{label} ({best['distance']:.3f})"] = best["walk"]
             if exact:
-                routes[f"exact optimum ({exact[0]['distance']:.3f})"] = json.loads(exact[0]["walk"])
+                routes[f"exact optimum ({exact[0]['distance']:.3f})"] = exact[0]["walk"]
             name = f"{fig}_{case}_{map_tag}.png"
             written[name] = draw_instance(inst, out / name, routes=routes,
                                           title=f"Fig. {fig[-1]}({case}): {label} route, {inst.meta['map']}")
     return written
 
 
-def _pair_check(rows: list[dict], groups: dict) -> tuple[int, int]:
+def _pair_check(rows: Rows, groups: dict) -> tuple[int, int]:
     """How many DL-ACO layer-1 pair distances equal the exact shortest path (1e-9), over the Fig. 5 cases."""
     same = total = 0
     for inst in groups["fig5"]:
         exact = shortest_paths(inst).dist
         for r in _runs(rows, inst, "dlaco"):
-            ant = json.loads(r["stats"] or "{}").get("ant_dist") or []  # None where no colony ran
+            ant = (r["stats"] or {}).get("ant_dist") or []  # None where no colony ran
             for i, row in enumerate(ant):
                 for j, d in enumerate(row):
                     if d is not None and i != j:
@@ -225,7 +222,7 @@ def _pair_check(rows: list[dict], groups: dict) -> tuple[int, int]:
     return same, total
 
 
-def _summary(rows: list[dict], groups: dict, out: Path, *, budget: Budget, wall_s: float) -> Path:
+def _summary(rows: Rows, groups: dict, out: Path, *, budget: Budget, wall_s: float) -> Path:
     cases = [inst for _, _, inst in _table2_cases(groups)]
     dl = {i.name: _mean(_ok(rows, i, "dlaco"), "distance") for i in cases}
     dq = {i.name: _mean(_ok(rows, i, "dqn"), "distance") for i in cases}

@@ -3,39 +3,25 @@ instances (default: the Grubhub library), with proofs, gaps and times by size.""
 
 from __future__ import annotations
 
-import json
 import statistics
-import time
 from collections import defaultdict
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.experiments.common import (
-    DEFAULT_TSPPD,
-    DLACO_SEQUENCING,
-    GAP_EPS,
-    RUNS_CSV_COLUMNS,
-    BenchResult,
-    PlanEntry,
-    bench_meta,
-    mean_series,
-    plan_order,
-    planned_rows,
-    row_label,
-    run_order,
-    run_plan,
-    solver_time,
-    status_note,
-    write_table_csv,
-)
+from lavp_bench.experiments import driver
+from lavp_bench.experiments.presets import DLACO_SEQUENCING, GAP_EPS, RUNS_CSV_COLUMNS
+from lavp_bench.harness.plans import PlanEntry
+from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances
-from lavp_bench.model.outputs import write_text
-from lavp_bench.reports.headers import bench_header, machine
+from lavp_bench.reports.frame import mean_series, status_note
+from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot
-from lavp_bench.reports.stats import fmt_s, mean
-from lavp_bench.reports.tables import markdown_table, write_csv
+from lavp_bench.reports.stats import fmt_s, mean, solver_time
+from lavp_bench.reports.tables import markdown_table, row_label, write_csv, write_table_csv
+from lavp_bench.sets.shipped import DEFAULT_TSPPD
 
 
 @dataclass(frozen=True)
@@ -85,38 +71,42 @@ def _tsppd_instances(cfg: TsppdConfig) -> list[Instance]:
     return insts
 
 
+class Tsppd(driver.Experiment):
+    """``bench tsppd`` as :class:`TsppdConfig` says."""
+
+    name = "tsppd"
+
+    def __init__(self, cfg: TsppdConfig, command: str) -> None:
+        self.cfg, self.command = cfg, command
+        self.seeds, self.workers, self.time_limit = cfg.dlaco_seeds, cfg.workers, cfg.time_limit
+
+    def instances(self) -> list[Instance]:
+        return _tsppd_instances(self.cfg)
+
+    def plan(self, instances: list[Instance]) -> list[PlanEntry]:
+        return tsppd_plan(self.cfg, instances)
+
+    def reports(self, done: driver.Finished) -> dict[str, Path]:
+        return _tsppd_reports(done.rows, done.plan, self.cfg, done.instances, done.out, done.meta, self.command)
+
+
 def run_tsppd(out: str | Path, cfg: TsppdConfig = TSPPD_FULL, *, db: str | Path | None = None, progress: bool = True,
-              command: str = "lavp-bench bench tsppd") -> BenchResult:
+              command: str = "lavp-bench bench tsppd") -> driver.BenchResult:
     """Run (or resume) the TSPPD benchmark into ``db`` (default ``OUT/tsppd.db``) and write
     ``tsppd.md``, ``tsppd_gaps.csv``, ``tsppd_times.csv``, ``runs.csv`` and plots into ``out``."""
-    t0 = time.perf_counter()
-    start = machine()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    db = Path(db) if db else out / "tsppd.db"
-    instances = _tsppd_instances(cfg)
-    plan = tsppd_plan(cfg, instances)
-    result = BenchResult()
-    run_plan(plan, db, seeds=cfg.dlaco_seeds, workers=cfg.workers, time_limit=cfg.time_limit, progress=progress,
-              result=result)
-    if result.interrupted:
-        return result
-    rows = planned_rows(db, plan)
-    meta = bench_meta(result, start, t0, rows)
-    result.written.update(_tsppd_reports(rows, plan, cfg, instances, out, meta, command))
-    return result
+    return driver.run_experiment(Tsppd(cfg, command), out, db=db, progress=progress)
 
 
-def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, instances: list[Instance], out: Path,
+def _tsppd_reports(rows: Rows, plan: list[PlanEntry], cfg: TsppdConfig, instances: list[Instance], out: Path,
                    meta: dict, command: str) -> dict[str, Path]:
     written: dict[str, Path] = {}
-    order = plan_order(plan)
+    order = driver.plan_order(plan)
     labels = sorted({row_label(r) for r in rows}, key=lambda s: (order.get(s, 99), s))
     others = [lb for lb in labels if lb != "exact"]
     n_by_size: dict[int, int] = defaultdict(int)
     for i in instances:
         n_by_size[i.n_users] += 1
-    by: dict[tuple[int, str], list[dict]] = defaultdict(list)
+    by: dict[tuple[int, str], list[Mapping[str, Any]]] = defaultdict(list)
     kinds: dict[int, dict[str, set]] = defaultdict(lambda: defaultdict(set))
     for r in rows:
         by[(r["n_users"], row_label(r))].append(r)
@@ -148,7 +138,7 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
         tt.append(tline)
     written["tsppd_gaps.csv"] = write_table_csv(out / "tsppd_gaps.csv", gh, gt)
     written["tsppd_times.csv"] = write_table_csv(out / "tsppd_times.csv", th, tt)
-    written["runs.csv"] = write_csv(sorted(rows, key=run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
+    written["runs.csv"] = write_csv(sorted(rows, key=driver.run_order), out / "runs.csv", RUNS_CSV_COLUMNS)
     # summary lines, computed
     ex_all = [r for r in rows if r["solver"] == "exact"]
     proven_ex = [r for r in ex_all if r["status"] == "ok" and r.get("proven_optimal")]
@@ -167,8 +157,7 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
     ]
     if proven_ex:
         slow = max(proven_ex, key=lambda r: r["solve_s"] or 0.0)
-        stats = slow.get("stats") or {}
-        method = (json.loads(stats) if isinstance(stats, str) else stats).get("method", "exact")
+        method = (slow.get("stats") or {}).get("method", "exact")
         summary.append(f"- Slowest exact run: {slow['instance']} (N={slow['n_users']}, {method}) {slow['solve_s']:.3g} s.")
     for lb in others:
         gaps = [r["gap_pct"] for r in rows if row_label(r) == lb and r["status"] == "ok" and r.get("gap_pct") is not None]
@@ -191,11 +180,10 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
             "## Gap by size\n\nEach cell: mean / max gap %, (runs at the reference value / runs).\n\n"
             + markdown_table(gh, gt),
             "## Time by size (solver prep + solve, seconds)\n\n" + markdown_table(th, tt)]
-    md = out / "tsppd.md"
-    write_text(md, "\n\n".join(text) + "\n")
-    written["tsppd.md"] = md
-    gaps = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"], lambda r: r.get("gap_pct"))
-    p = line_plot(gaps, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
+    written.update(driver.write_markdown(out, "tsppd", text))
+    gap_series = mean_series([r for r in rows if r["solver"] != "exact"], lambda r: r["n_users"],
+                             lambda r: r.get("gap_pct"))
+    p = line_plot(gap_series, out / "tsppd_gap.png", xlabel="number of requests N", ylabel="mean gap %",
               title="Grubhub TSPPD: gap by size", logx=False, logy=False, order=order)
     if p:
         written["tsppd_gap.png"] = p
@@ -204,6 +192,5 @@ def _tsppd_reports(rows: list[dict], plan: list[PlanEntry], cfg: TsppdConfig, in
               title="Grubhub TSPPD: time by size", order=order)
     if p:
         written["tsppd_time.png"] = p
-    write_text(out / "tsppd_meta.json", json.dumps({**meta, "config": asdict(cfg)}, indent=1, default=str) + "\n")
-    written["tsppd_meta.json"] = out / "tsppd_meta.json"
+    written.update(driver.write_meta(out, "tsppd", meta, cfg))
     return written

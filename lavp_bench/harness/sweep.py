@@ -7,7 +7,7 @@ import importlib
 import math
 import signal
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -108,15 +108,15 @@ def run_sweep(instances: Sequence[Instance], specs: Iterable[SolverSpec | str], 
     if isinstance(seeds, int) and not 1 <= seeds <= MAX_SEEDS:
         raise LavpError(f"seeds must be 1..{MAX_SEEDS:,}, got {seeds:,}")
     load_solver_modules()
-    specs = [portable_spec(parse_spec(s) if isinstance(s, str) else s) for s in specs]
+    spec_list = [portable_spec(parse_spec(s) if isinstance(s, str) else s) for s in specs]
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
-    if len(instances) * len(specs) * len(seed_list) > MAX_PLANNED_RUNS:
-        raise LavpError(f"{len(instances):,} instances x {len(specs)} solvers x {len(seed_list):,} seeds is more than "
+    if len(instances) * len(spec_list) * len(seed_list) > MAX_PLANNED_RUNS:
+        raise LavpError(f"{len(instances):,} instances x {len(spec_list)} solvers x {len(seed_list):,} seeds is more than "
                         f"the {MAX_PLANNED_RUNS:,} runs one sweep plans: split the sweep")
     store = db if isinstance(db, ResultStore) else ResultStore(db)
     summary = SweepSummary()
     try:
-        tasks = plan_runs(instances, specs, seed_list)
+        tasks = plan_runs(instances, spec_list, seed_list)
         summary.planned = len(tasks)
         stored = store.run_statuses()
         if retry_failed:  # only this sweep's failed runs: other sweeps' rows in the db are theirs
@@ -191,7 +191,7 @@ def _progress(total: int, enabled: bool):
 class RunResult:
     """The checked result of :func:`solve` (same fields as a run row)."""
 
-    row: dict[str, Any]
+    row: Mapping[str, Any]
     output: SolverOutput | None
 
     @property

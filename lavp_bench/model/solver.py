@@ -63,7 +63,19 @@ class SolverOutput:
 
 
 class Solver(ABC):
-    """Base class of every solver. Subclasses set the class variables and implement :meth:`solve`."""
+    """Base class of every solver. Subclasses set the class variables and implement :meth:`solve`.
+
+    Everything the harness, the experiments, the reports and the regression sweep need to know
+    about a solver is declared here, with a default, so a plug-in gets all of it:
+
+    - what it applies to: ``needs_grid`` and :meth:`skip` (``applies_to`` asks both);
+    - its warm-up: ``warmup`` (options of a cheap run on a tiny instance, or None: import only);
+    - its display label from its options: :meth:`label`;
+    - its regression: ``regression_specs`` (the options it runs with in the project's regression
+      sweep) and ``regression_tolerance`` (how far its distances may rise against the baseline);
+    - its look in figures: ``colour`` (its plain label's colour) and ``marks_optimum`` (its plain
+      runs are the optimum: listed first, drawn dashed).
+    """
 
     name: ClassVar[str]
     description: ClassVar[str] = ""
@@ -71,6 +83,20 @@ class Solver(ABC):
     needs_grid: ClassVar[bool] = True  # skipped on cost-matrix instances
     reference: ClassVar[bool] = False  # its runs define the optimum / best-known value of an instance
     resources: ClassVar[dict[str, float]] = {"num_cpus": 1}  # what one run needs (Ray task options)
+    #: Options (``key=value,...``; "" = the defaults) of a cheap run on a tiny grid instance that
+    #: touches the same kernels as a real run, solved once per worker before it reports ready so
+    #: compilation and lazy imports are never timed; None: the worker only imports the solver.
+    warmup: ClassVar[str | None] = None
+    #: Options of each run of this solver in the regression sweep (``results/baseline/sweep.sh``);
+    #: empty: not part of the regression.
+    regression_specs: ClassVar[tuple[str, ...]] = ()
+    #: How far its checked distance may rise above the baseline value in ``lavp-bench check``
+    #: (``2%``, ``0.5``, ``2%+0.5``, ``exact``; see :func:`lavp_bench.reports.regression.parse_tolerance`).
+    regression_tolerance: ClassVar[str] = "exact"
+    #: Colour (``#rrggbb``) of its plain label in every figure; None: a free colour.
+    colour: ClassVar[str | None] = None
+    #: Its plain runs are the optimum of what they solve: first in legends and tables, dashed in Fig. 7.
+    marks_optimum: ClassVar[bool] = False
 
     @dataclass
     class Options:
@@ -84,6 +110,21 @@ class Solver(ABC):
         if self.needs_grid and not instance.is_grid:
             return f"{self.name} needs a grid instance; {instance.name} is a cost matrix"
         return None
+
+    def applies_to(self, instance: Instance) -> bool:
+        """Whether this solver runs on ``instance`` (else its run is recorded as ``skipped``)."""
+        return self.skip(instance) is None
+
+    @classmethod
+    def label(cls, params: str) -> str:
+        """A readable name of the configuration with ``params`` (canonical ``key=value,...``, as in the
+        runs' ``params`` column) for the experiments' tables: ``name`` or ``name:params`` by default."""
+        return f"{cls.name}:{params}" if params else cls.name
+
+    @classmethod
+    def options_of(cls, params: str) -> Any:
+        """The ``Options`` instance that ``params`` (``key=value,...``) stands for."""
+        return cls.Options(**dict(_parse_params(cls, cls.name, params, params, check_files=False)))
 
     @abstractmethod
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
@@ -121,6 +162,13 @@ def parse_spec(text: str) -> SolverSpec:
     """Parse ``name`` or ``name:key=value,key=value`` against the solver's ``Options``."""
     name, _, rest = text.strip().partition(":")
     cls = get_solver_class(name)
+    return SolverSpec(name, _parse_params(cls, name, rest, text))
+
+
+def _parse_params(cls: type[Solver], name: str, rest: str, text: str, *,
+                  check_files: bool = True) -> tuple[tuple[str, Any], ...]:
+    """The typed options of ``rest`` (``key=value,...``) that differ from the defaults, sorted
+    (``check_files``: a ``model=`` file must be readable now; not for stored runs' labels)."""
     fields = {f.name: f for f in dataclasses.fields(cls.Options)}
     hints = typing.get_type_hints(cls.Options)
     defaults = cls.Options()
@@ -135,16 +183,15 @@ def parse_spec(text: str) -> SolverSpec:
         if key not in fields:
             raise SolverSpecError(f"solver {name!r} has no option {key!r} (options: {', '.join(fields) or 'none'})")
         params[key] = _convert(raw.strip(), hints[key], f"solver {name!r} option {key!r}")
-        _check_common(key, params[key], f"solver {name!r} option {key!r}")
+        _check_common(key, params[key], f"solver {name!r} option {key!r}", check_files=check_files)
     try:
         cls.Options(**params)  # let the Options dataclass validate value ranges itself
     except (ValueError, TypeError, LavpError) as e:
         raise SolverSpecError(f"solver spec {printable(text)!r}: {printable(e)}") from None
-    kept = tuple(sorted((k, v) for k, v in params.items() if v != getattr(defaults, k)))
-    return SolverSpec(name, kept)
+    return tuple(sorted((k, v) for k, v in params.items() if v != getattr(defaults, k)))
 
 
-def _check_common(key: str, value: Any, what: str) -> None:
+def _check_common(key: str, value: Any, what: str, *, check_files: bool = True) -> None:
     """The checks every solver's options share, by option name: seconds (``time_limit``,
     ``budget``) at most :data:`MAX_TIME_LIMIT_S`, ``threads`` / ``workers`` at most
     :data:`MAX_THREADS`, a ``model`` file readable and of ``torch.save``'s kind."""
@@ -155,7 +202,7 @@ def _check_common(key: str, value: Any, what: str) -> None:
         raise SolverSpecError(f"{what}: at most {MAX_TIME_LIMIT_S:,.0f} s, got {value:g}")
     if key in ("threads", "workers") and isinstance(value, int) and value > MAX_THREADS:
         raise SolverSpecError(f"{what}: at most {MAX_THREADS}, got {value:,}")
-    if key == "model" and isinstance(value, str) and value:
+    if check_files and key == "model" and isinstance(value, str) and value:
         try:
             check_model_file(value, what=f"{key}= model file")
         except LavpError as e:
@@ -250,6 +297,15 @@ def _entry_points() -> dict[str, Any]:
 def solver_names() -> list[str]:
     """Names of all available solvers (entry points plus in-process registrations), sorted."""
     return sorted(set(_entry_points()) | set(_REGISTRY))
+
+
+def regression_specs() -> list[str]:
+    """The specs of the regression sweep: every registered solver's ``regression_specs``, by name."""
+    out = []
+    for name in solver_names():
+        cls = get_solver_class(name)
+        out += [f"{name}:{o}" if o else name for o in cls.regression_specs]
+    return out
 
 
 def get_solver_class(name: str) -> type[Solver]:

@@ -10,7 +10,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from lavp_bench.reports.style import legend_outside, pyplot, save, solver_styles, style_for
+from lavp_bench.harness.record import Rows
+from lavp_bench.reports.style import label_order, legend_outside, marks_optimum, pyplot, save, solver_styles, style_for
 from lavp_bench.reports.tables import DISTANCE_KIND_NOTE, solver_label
 
 __all__ = ["distance_by_users", "distance_vs_users_figure", "line_plot", "plot_distance_vs_users",
@@ -62,7 +63,7 @@ def line_plot(series: dict[str, dict[float, float]], path: Path, *, xlabel: str,
     return save(fig, path, fmt=fmt, dpi=dpi)
 
 
-def distance_by_users(rows: list[dict[str, Any]], kind: str = "grid") -> dict[str, dict[int, list[float]]]:
+def distance_by_users(rows: Rows, kind: str = "grid") -> dict[str, dict[int, list[float]]]:
     """``label -> N -> checked distances`` of ok runs (per instance, mean over seeds)."""
     per: dict[tuple, list[float]] = defaultdict(list)
     for r in rows:
@@ -78,18 +79,18 @@ def distance_by_users(rows: list[dict[str, Any]], kind: str = "grid") -> dict[st
 FIG7_ERROR_BARS = "error bars: ±1 std over instances (each instance: mean over seeds)"
 
 
-def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", styles: dict | None = None,
+def distance_vs_users_figure(rows: Rows, *, kind: str = "grid", styles: dict | None = None,
                              title: str = "Distance vs number of users (Fig. 7)"):
     """Fig. 7 as a figure (None if nothing to plot): mean checked distance vs N, one series per
     solver; error bars = ±1 population std over the instances of that N (each instance: the mean
     over its seeds; no bar where there is one instance). Series are offset sideways so coinciding
-    ones (exact, DL-ACO, OR-Tools at the optimum) stay visible, with distinct open markers."""
+    ones (several solvers at the optimum) stay visible, with distinct open markers."""
     data = distance_by_users(rows, kind)
     if not data:
         return None
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.8, 4.5))
-    labels = sorted(data, key=lambda s: (s != "exact", s))
+    labels = label_order(data)
     styles = styles or solver_styles(labels)
     width = 0.32  # total sideways spread in units of N
     for k, label in enumerate(labels):
@@ -99,8 +100,8 @@ def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", 
         off = (k - (len(labels) - 1) / 2) * (width / max(1, len(labels) - 1)) if len(labels) > 1 else 0.0
         st = style_for(styles, label)
         ax.errorbar([n + off for n in ns], means, yerr=sds, capsize=3, color=st["color"], marker=st["marker"],
-                    linestyle="--" if label == "exact" else st["linestyle"], mfc="none", ms=6, lw=1.3,
-                    label=label + (" (optimum)" if label == "exact" else ""))
+                    linestyle="--" if marks_optimum(label) else st["linestyle"], mfc="none", ms=6, lw=1.3,
+                    label=label + (" (optimum)" if marks_optimum(label) else ""))
     ax.set_xlabel("number of users N (series offset sideways for legibility)")
     ax.set_ylabel(DISTANCE_KIND_NOTE.get(kind, "distance") + " (cells)" * (kind == "grid"))
     everything = [d for per_n in data.values() for ds in per_n.values() for d in ds if d > 0]
@@ -113,7 +114,7 @@ def distance_vs_users_figure(rows: list[dict[str, Any]], *, kind: str = "grid", 
     return fig
 
 
-def plot_distance_vs_users(rows: list[dict[str, Any]], path: str | Path, *, kind: str = "grid",
+def plot_distance_vs_users(rows: Rows, path: str | Path, *, kind: str = "grid",
                            title: str = "Distance vs number of users (Fig. 7)", styles: dict | None = None,
                            fmt: str | None = None, dpi: int | None = None) -> Path | None:
     """Fig. 7 written to ``path`` (see :func:`distance_vs_users_figure`); None if nothing to plot."""
@@ -121,9 +122,10 @@ def plot_distance_vs_users(rows: list[dict[str, Any]], path: str | Path, *, kind
     return None if fig is None else save(fig, path, fmt=fmt, dpi=dpi)
 
 
-def plot_training_curve(rewards: Sequence[float], path: str | Path, *, title: str = "DQN accumulated reward (Fig. 4)",
-                        window: int = 50, fmt: str | None = None, dpi: int | None = None) -> Path:
-    """Fig. 4: accumulated reward per training episode, with a moving average."""
+def plot_training_curve(rewards: Sequence[float], path: str | Path, *, title: str = "Accumulated reward (Fig. 4)",
+                        legend: str = "training", window: int = 50, fmt: str | None = None,
+                        dpi: int | None = None) -> Path:
+    """Fig. 4: accumulated reward per training episode, with a moving average (``legend``: its title)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(range(1, len(rewards) + 1), rewards, lw=0.6, alpha=0.5, color="#009E73", label="reward of each episode")
@@ -137,6 +139,6 @@ def plot_training_curve(rewards: Sequence[float], path: str | Path, *, title: st
     ax.set_ylabel("accumulated reward per episode (eq. 20, dimensionless)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right", title="DQN training", title_fontsize=8)
+    ax.legend(fontsize=8, loc="lower right", title=legend, title_fontsize=8)
     return save(fig, path, fmt=fmt, dpi=dpi)
 
