@@ -75,7 +75,7 @@ def test_workers_warm_up_before_ready(tmp_path, tiny_set):
 def test_portable_model_paths(tmp_path):
     model = tmp_path / "proj" / "m" / "model.pt"
     model.parent.mkdir(parents=True)
-    model.write_bytes(b"weights")
+    model.write_bytes((REPO / "results/dqn/model.pt").read_bytes())  # model= files are checked: a real one
     spec = parse_spec(f"dqn:model={model}")
     assert str(portable_spec(spec, tmp_path / "proj")) == "dqn:model=m/model.pt"
     assert portable_spec(spec, tmp_path / "elsewhere") is spec

@@ -62,8 +62,10 @@ def main_pdtsp(args) -> int:
 def _report(result, out: str) -> int:
     import sys
 
+    from lavp_bench.model.outputs import printable
+
     for e in result.failed:
-        print(f"lavp-bench: error: {e}", file=sys.stderr)
+        print(f"lavp-bench: error: {printable(e)}", file=sys.stderr)
     n = len(result.written)
     print(f"wrote {n} instance{'s' if n != 1 else ''} to {out}"
           + (f"; {len(result.failed)} file{'s' if len(result.failed) != 1 else ''} failed" if result.failed else ""))

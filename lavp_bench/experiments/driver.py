@@ -21,6 +21,7 @@ from typing import Any
 from lavp_bench.harness.plans import PlanEntry, planned_rows, run_plan
 from lavp_bench.harness.record import RunRecord
 from lavp_bench.harness.sweep import SweepSummary
+from lavp_bench.model.outputs import write_text
 from lavp_bench.model.solver import parse_spec
 from lavp_bench.reports.headers import commit_label, machine
 from lavp_bench.reports.tables import setting_label
@@ -121,7 +122,7 @@ def bench_meta(result: BenchResult, start: Mapping[str, Any], rows: Sequence[Map
 def write_markdown(out: Path, name: str, parts: Sequence[str]) -> dict[str, Path]:
     """``OUT/<name>.md``: the report's parts, a blank line between them."""
     path = out / f"{name}.md"
-    path.write_text("\n\n".join(parts) + "\n")
+    write_text(path, "\n\n".join(parts) + "\n", what="markdown report")
     return {path.name: path}
 
 
@@ -129,7 +130,7 @@ def write_meta(out: Path, name: str, meta: Mapping[str, Any], config: Any = None
     """``OUT/<name>_meta.json``: the run metadata (:func:`bench_meta`) and the experiment's config dataclass."""
     path = out / f"{name}_meta.json"
     doc = dict(meta) if config is None else {**meta, "config": asdict(config)}
-    path.write_text(json.dumps(doc, indent=1, default=str) + "\n")
+    write_text(path, json.dumps(doc, indent=1, default=str) + "\n", what="run metadata")
     return {path.name: path}
 
 

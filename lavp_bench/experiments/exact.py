@@ -26,6 +26,7 @@ from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, load_instances, parse_instance
+from lavp_bench.model.outputs import write_text
 from lavp_bench.model.solver import parse_spec, solver_names
 from lavp_bench.reports.headers import bench_header
 from lavp_bench.reports.plots import line_plot
@@ -245,7 +246,7 @@ def _reports(rows: Rows, plan: list[PlanEntry], cfg: ExactBenchConfig, set_of: d
     traces = [{"instance": r["instance"], "n_users": r["n_users"], "solver": row_label(r),
                "trace": (r.get("stats") or {}).get("trace")}
               for r in sorted(rows, key=driver.run_order) if r["solver"] == "exact"]
-    (out / "exact_traces.json").write_text(json.dumps(traces, separators=(",", ":")) + "\n")
+    write_text(out / "exact_traces.json", json.dumps(traces, separators=(",", ":")) + "\n", what="traces")
     written["exact_traces.json"] = out / "exact_traces.json"
     budget = f"budget {cfg.budget:g} s per run, {host}"
     for name, s in series.items():

@@ -22,6 +22,7 @@ from lavp_bench.harness import run_sweep
 from lavp_bench.harness.record import Rows
 from lavp_bench.harness.store import ResultStore
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.draw import draw_instance
 from lavp_bench.reports.plots import plot_distance_vs_users, plot_training_curve
 from lavp_bench.reports.stats import fmt, fmt_time
@@ -136,15 +137,15 @@ def _table2(rows: Rows, groups: dict, out: Path) -> dict[str, Path]:
     write_table_csv(csv_path, header, ([*line[:col], "" if t is None else t, *line[col + 1:]]
                                        for line, t in zip(lines, raw_times)))
     md = out / "table2.md"
-    md.write_text("# Table II, rerun\n\nPer case: DL-ACO execution time (layer 1 + layer 2) and checked distance, "
-                  "DQN training (prep) and testing (greedy roll-out) time and distance, the exact optimum (DP, "
-                  "proven), each solver's gap to it, and the paper's reported distances. Means over seeds. "
-                  f"Cases 1-3 are the Fig. 5 spot sets, on the empty map and on our stand-in city map; cases 4-5 "
-                  f"are seeded random 3-user sets on the stand-in map. {STANDIN_NOTE} The paper reports DL-ACO "
-                  f"times of {PAPER_TABLE2['dlaco_time_s_range'][0]}-{PAPER_TABLE2['dlaco_time_s_range'][1]} s, DQN "
-                  f"training {PAPER_TABLE2['dqn_train_s']} s and testing {PAPER_TABLE2['dqn_test_s_range'][0]}-"
-                  f"{PAPER_TABLE2['dqn_test_s_range'][1]} s (GTX 1050Ti; different hardware). {PRESETS_NOTE}\n\n"
-                  + markdown_table(header, lines) + "\n")
+    write_text(md, "# Table II, rerun\n\nPer case: DL-ACO execution time (layer 1 + layer 2) and checked distance, "
+                   "DQN training (prep) and testing (greedy roll-out) time and distance, the exact optimum (DP, "
+                   "proven), each solver's gap to it, and the paper's reported distances. Means over seeds. "
+                   f"Cases 1-3 are the Fig. 5 spot sets, on the empty map and on our stand-in city map; cases 4-5 "
+                   f"are seeded random 3-user sets on the stand-in map. {STANDIN_NOTE} The paper reports DL-ACO "
+                   f"times of {PAPER_TABLE2['dlaco_time_s_range'][0]}-{PAPER_TABLE2['dlaco_time_s_range'][1]} s, DQN "
+                   f"training {PAPER_TABLE2['dqn_train_s']} s and testing {PAPER_TABLE2['dqn_test_s_range'][0]}-"
+                   f"{PAPER_TABLE2['dqn_test_s_range'][1]} s (GTX 1050Ti; different hardware). {PRESETS_NOTE}\n\n"
+                   + markdown_table(header, lines) + "\n")
     return {"table2.md": md, "table2.csv": csv_path}
 
 
@@ -281,5 +282,5 @@ def _summary(rows: Rows, groups: dict, out: Path, *, budget: Budget, wall_s: flo
             ["instance", "solver", "seed", "status", "message"],
             [[r["instance"], r["solver"], r["seed"], r["status"], (r["message"] or "")[:120]] for r in failed]), ""]
     path = out / "summary.md"
-    path.write_text("\n".join(text))
+    write_text(path, "\n".join(text))
     return path

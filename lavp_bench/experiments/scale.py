@@ -66,6 +66,7 @@ from lavp_bench.harness.plans import PlanEntry
 from lavp_bench.harness.record import Rows
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, read_movingai
+from lavp_bench.model.outputs import atomic_output, write_text
 from lavp_bench.model.solver import parse_spec
 from lavp_bench.reports.frame import first_message, grouped_table, mean_series, status_note
 from lavp_bench.reports.headers import bench_header
@@ -239,7 +240,7 @@ def _dp_memory(users: list[Instance], cfg: ScaleConfig, path: Path) -> dict[int,
             continue
         rec = _probe_in_subprocess(shortest_paths(inst).dist, n)
         done[n] = {**rec, "instance": inst.name, "instance_hash": inst.content_hash}
-        path.write_text(json.dumps({str(k): v for k, v in sorted(done.items())}, indent=1) + "\n")
+        write_text(path, json.dumps({str(k): v for k, v in sorted(done.items())}, indent=1) + "\n")
     return {n: done[n] for n in firsts if n in done}
 
 
@@ -483,7 +484,8 @@ def _dp_section(urows: list[Mapping[str, Any]], cfg: ScaleConfig, dp_mem: dict[i
             a.grid(alpha=0.3, which="both")
             a.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(out / "dp.png", dpi=110)
+        with atomic_output(out / "dp.png", what="figure") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
         plt.close(fig)
         written["dp.png"] = out / "dp.png"
     return written

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -30,11 +31,14 @@ from scipy import ndimage
 
 from lavp_bench.model.errors import InstanceError
 from lavp_bench.model.grid import Cell
+from lavp_bench.model.outputs import printable, write_text
 from lavp_bench.model.reading import read_text
 
 FORMAT = "lavp-instance/1"
 MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
+#: Longest instance name (names become file names: 255 bytes on most file systems).
+MAX_NAME_CHARS = 200
 _KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "start", "car_park", "users", "meta",
          "best_known"}
 #: Route semantics of cost-matrix instances; files without ``semantics`` are ``"closure"``.
@@ -154,8 +158,7 @@ class Instance:
     def save(self, path: str | Path) -> Path:
         """Write the instance as JSON to ``path``."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        write_text(path, json.dumps(self.to_dict(), indent=1) + "\n", what="instance")
         return path
 
     @cached_property
@@ -267,6 +270,9 @@ def parse_instance(data: Any, *, source: str | None = None) -> Instance:
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise fail("name", "must be a non-empty string")
+    if not name.isprintable() or len(name) > MAX_NAME_CHARS:  # names reach terminals, reports, file names
+        raise fail("name", f"must be printable text of at most {MAX_NAME_CHARS} characters (no control "
+                           f"characters such as ANSI escapes), got {printable(name, limit=60)!r}")
     meta = data.get("meta", {})
     if not isinstance(meta, dict):
         raise fail("meta", "must be an object")
@@ -424,7 +430,9 @@ def read_movingai(path: str | Path) -> np.ndarray:
         if len(parts) == 2:
             header[parts[0]] = parts[1]
         elif parts:
-            raise InstanceError(f"line {i + 1}: bad header line {lines[i]!r}", source=str(path))
+            # the line itself is not echoed: it may be any file's content (a password file, a 5 MB line)
+            raise InstanceError(f"line {i + 1}: bad header line (a Moving AI header is 'type octile', "
+                                "'height H', 'width W', then 'map')", source=str(path))
         i += 1
     try:
         h, w = int(header["height"]), int(header["width"])
@@ -479,7 +487,7 @@ def instance_files(paths: Iterable[str | Path]) -> Iterator[Path]:
     A folder without instance files, or a ``*.json`` in one that is not a regular file (a FIFO
     would block the read), is an error: a sweep over nothing is a wrong path, not a result.
     """
-    for p in map(Path, paths):
+    for p in map(Path, dict.fromkeys(map(str, paths))):  # a path listed twice is expanded once
         if p.is_dir():
             found = sorted(p.rglob("*.json"))
             if not found:
@@ -488,15 +496,26 @@ def instance_files(paths: Iterable[str | Path]) -> Iterator[Path]:
                 if not f.is_file():  # stat only: never opens it
                     raise InstanceError("not a regular file", source=str(f))
             yield from found
-        elif p.exists():
-            yield p
         else:
-            raise InstanceError("no such file or folder", source=str(p))
+            try:
+                os.stat(p)
+            except (OSError, ValueError) as e:  # a missing file, a symlink loop, a NUL in the path
+                reason = "no such file or folder" if isinstance(e, FileNotFoundError) else \
+                    getattr(e, "strerror", None) or str(e)
+                raise InstanceError(reason, source=printable(p)) from None
+            yield p
 
 
 def load_instances(paths: Iterable[str | Path]) -> list[Instance]:
-    """Load an instance set: files and folders (recursive). Raises on the first invalid file."""
-    return [load_instance(p) for p in instance_files(paths)]
+    """Load an instance set: files and folders (recursive), each file once however often it is
+    listed (a sweep file naming one instance 200,000 times plans one set). Raises on the first
+    invalid file."""
+    seen: dict[str, Instance] = {}
+    for p in instance_files(paths):
+        key = os.path.realpath(p)
+        if key not in seen:
+            seen[key] = load_instance(p)
+    return list(seen.values())
 
 
 

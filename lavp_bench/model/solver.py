@@ -23,8 +23,11 @@ from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any, ClassVar
 
-from lavp_bench.model.errors import SolverSpecError
+from lavp_bench.model.errors import LavpError, SolverSpecError
 from lavp_bench.model.instance import Instance
+from lavp_bench.model.limits import MAX_THREADS, MAX_TIME_LIMIT_S
+from lavp_bench.model.outputs import printable
+from lavp_bench.model.reading import check_model_file
 
 ENTRY_POINT_GROUP = "lavp_bench.solvers"
 
@@ -121,7 +124,7 @@ class Solver(ABC):
     @classmethod
     def options_of(cls, params: str) -> Any:
         """The ``Options`` instance that ``params`` (``key=value,...``) stands for."""
-        return cls.Options(**dict(_parse_params(cls, cls.name, params, params)))
+        return cls.Options(**dict(_parse_params(cls, cls.name, params, params, check_files=False)))
 
     @abstractmethod
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
@@ -162,8 +165,10 @@ def parse_spec(text: str) -> SolverSpec:
     return SolverSpec(name, _parse_params(cls, name, rest, text))
 
 
-def _parse_params(cls: type[Solver], name: str, rest: str, text: str) -> tuple[tuple[str, Any], ...]:
-    """The typed options of ``rest`` (``key=value,...``) that differ from the defaults, sorted."""
+def _parse_params(cls: type[Solver], name: str, rest: str, text: str, *,
+                  check_files: bool = True) -> tuple[tuple[str, Any], ...]:
+    """The typed options of ``rest`` (``key=value,...``) that differ from the defaults, sorted
+    (``check_files``: a ``model=`` file must be readable now; not for stored runs' labels)."""
     fields = {f.name: f for f in dataclasses.fields(cls.Options)}
     hints = typing.get_type_hints(cls.Options)
     defaults = cls.Options()
@@ -178,11 +183,30 @@ def _parse_params(cls: type[Solver], name: str, rest: str, text: str) -> tuple[t
         if key not in fields:
             raise SolverSpecError(f"solver {name!r} has no option {key!r} (options: {', '.join(fields) or 'none'})")
         params[key] = _convert(raw.strip(), hints[key], f"solver {name!r} option {key!r}")
+        _check_common(key, params[key], f"solver {name!r} option {key!r}", check_files=check_files)
     try:
         cls.Options(**params)  # let the Options dataclass validate value ranges itself
-    except (ValueError, TypeError) as e:
-        raise SolverSpecError(f"solver spec {text!r}: {e}") from None
+    except (ValueError, TypeError, LavpError) as e:
+        raise SolverSpecError(f"solver spec {printable(text)!r}: {printable(e)}") from None
     return tuple(sorted((k, v) for k, v in params.items() if v != getattr(defaults, k)))
+
+
+def _check_common(key: str, value: Any, what: str, *, check_files: bool = True) -> None:
+    """The checks every solver's options share, by option name: seconds (``time_limit``,
+    ``budget``) at most :data:`MAX_TIME_LIMIT_S`, ``threads`` / ``workers`` at most
+    :data:`MAX_THREADS`, a ``model`` file readable and of ``torch.save``'s kind."""
+    if isinstance(value, bool) or value is None:
+        return
+    if (key.endswith("time_limit") or key == "budget") and isinstance(value, (int, float)) \
+            and value > MAX_TIME_LIMIT_S:
+        raise SolverSpecError(f"{what}: at most {MAX_TIME_LIMIT_S:,.0f} s, got {value:g}")
+    if key in ("threads", "workers") and isinstance(value, int) and value > MAX_THREADS:
+        raise SolverSpecError(f"{what}: at most {MAX_THREADS}, got {value:,}")
+    if check_files and key == "model" and isinstance(value, str) and value:
+        try:
+            check_model_file(value, what=f"{key}= model file")
+        except LavpError as e:
+            raise SolverSpecError(f"{what}: {printable(e)}") from None
 
 
 def _convert(raw: str, hint: Any, what: str) -> Any:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.record import Rows
+from lavp_bench.model.outputs import write_text
 from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
 from lavp_bench.reports.frame import (
     BKS_GAP_COLUMN,
@@ -181,7 +182,4 @@ def html_report(rows: Rows, *, title: str = "lavp-bench report", source: str | N
 
 def write_html(rows: Rows, path: str | Path, *, title: str = "lavp-bench report",
                source: str | None = None) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html_report(rows, title=title, source=source), encoding="utf-8")
-    return path
+    return write_text(path, html_report(rows, title=title, source=source), what="HTML report")

@@ -8,6 +8,7 @@ rebuilt from any db at any time.
 from __future__ import annotations
 
 import csv
+import html
 import io
 import math
 import typing
@@ -24,6 +25,7 @@ from lavp_bench.harness.record import (
     decode_json,
     encode_json,
 )
+from lavp_bench.model.outputs import MAX_MESSAGE_CHARS, atomic_output, printable
 from lavp_bench.model.reading import read_text
 from lavp_bench.model.solver import get_solver_class
 
@@ -85,14 +87,15 @@ def write_csv(rows: Iterable[Mapping[str, Any]], path: str | Path, columns: Sequ
 def _csv_cell(column: str, value: Any) -> Any:
     if value is None:
         return ""
-    return encode_json(value) if column in JSON_COLUMNS else value
+    if column in JSON_COLUMNS and not isinstance(value, str):  # text: JSON the store could not decode
+        return encode_json(value)
+    return value
 
 
 def write_table_csv(path: str | Path, header: Sequence[str], table: Iterable[Sequence[Any]]) -> Path:
     """Write a CSV table (the one CSV writer: per-run CSVs, summaries, the experiments' tables)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
+    with atomic_output(path, what="CSV") as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(table)
@@ -122,6 +125,8 @@ def read_csv(path: str | Path) -> list[RunRecord]:
             if k in JSON_COLUMNS:
                 try:
                     row[k] = decode_json(v)
+                except RecursionError:  # nested past Python's recursion limit: kept as text (as the store does)
+                    pass
                 except ValueError:
                     raise ValueError(f"line {line} column {k}: {v[:40]!r} is not JSON") from None
         out.append(typing.cast(RunRecord, row))
@@ -129,8 +134,11 @@ def read_csv(path: str | Path) -> list[RunRecord]:
 
 
 def escape_cell(value: Any) -> str:
-    """A value as one markdown table cell: ``|`` escaped, line breaks turned into spaces."""
-    return " ".join(str(value).replace("|", "\\|").splitlines())
+    """A value as one markdown table cell: line breaks turned into spaces, control characters
+    (ANSI escapes) written as ``\\xNN``, HTML markup (``<script>``) escaped as the HTML report
+    does, ``|`` escaped; at most 1,000 characters."""
+    text = printable(" ".join(str(value).splitlines()), limit=2 * MAX_MESSAGE_CHARS)
+    return html.escape(text, quote=False).replace("|", "\\|")
 
 
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
