@@ -1,6 +1,6 @@
 """``exact`` on Dumitrescu et al.'s PDTSP set: proofs, times and certified gaps against the BKS.
 
-Each instance (read by :func:`exact_root_ablation.load_dumitrescu`) becomes a ``lavp-instance/1``
+Each instance (read by :func:`lavp_bench.sets.pdtsp.read_pdtsp`) is a ``lavp-instance/1``
 cost-matrix instance (depot as start and end, classic semantics) solved by the ``exact`` solver
 with ``method=branch-and-cut`` and a time limit; the distance is the route check's.
 
@@ -19,11 +19,11 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from exact_root_ablation import DUMITRESCU, load_dumitrescu  # noqa: E402
+from exact_root_ablation import DUMITRESCU  # noqa: E402
 
-from lavp_bench.model.instance import parse_instance  # noqa: E402
 from lavp_bench.model.route import check_route  # noqa: E402
 from lavp_bench.model.solver import parse_spec  # noqa: E402
+from lavp_bench.sets.pdtsp import read_pdtsp  # noqa: E402
 
 
 def main() -> None:
@@ -39,10 +39,8 @@ def main() -> None:
     rows, raw = [], []
     solver = parse_spec(f"exact:method=branch-and-cut,time_limit={a.time_limit:g}").build()
     for name in names:
-        d, n, bks = load_dumitrescu(DUMITRESCU / f"{name}.txt")
-        inst = parse_instance({"format": "lavp-instance/1", "name": name, "costs": d.tolist(), "start": 0,
-                               "car_park": 2 * n + 1, "semantics": "classic",
-                               "users": [{"pickup": u, "dropoff": n + u} for u in range(1, n + 1)]})
+        inst = read_pdtsp(DUMITRESCU / f"{name}.txt")
+        n, bks = inst.n_users, inst.best_known.cost if inst.best_known else None
         t = time.perf_counter()
         out = solver.solve(inst, seed=0)
         s = time.perf_counter() - t

@@ -8,8 +8,7 @@ SCIP's generic cuts), each family alone, all families, and all but one (leave-on
 
     .venv/bin/python benchmarks/exact_root_ablation.py --users 15,20,25,35 --out results/exact/root_ablation.md
 
-:func:`load_dumitrescu` is a self-contained reader of the format (``../shared/data/README.md``);
-the suite's own reader for it lives in ``lavp_bench/sets/`` (switch to it when both are merged).
+Instances are read by the suite's reader, :func:`lavp_bench.sets.pdtsp.read_pdtsp`.
 """
 
 from __future__ import annotations
@@ -25,35 +24,18 @@ from pathlib import Path
 import numpy as np
 
 from lavp_bench.algorithms.branch_cut import FAMILIES, solve_branch_and_cut
+from lavp_bench.sets.pdtsp import read_pdtsp
 
 DUMITRESCU = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "pdtsp-literature" / "Dumitrescu"
 
 
 def load_dumitrescu(path: str | Path) -> tuple[np.ndarray, int, float | None]:
-    """``(dist, n, bks)`` of a Dumitrescu/RBO-style PDTSP file: ``dist`` is ``(2n+2, 2n+2)`` in the
-    spot convention (``0`` the depot as start, ``1..n`` the pick-ups in file order, ``n+i`` the
-    delivery of pick-up ``i``, ``2n+1`` the depot again as end; nint Euclidean ``int(d + 0.5)``;
-    classic semantics: the raw matrix), ``bks`` the ``.sol`` cost beside it (None without one).
-    Locations are indexed by their line's position (the index column is not reliable)."""
-    path = Path(path)
-    lines = [ln.split() for ln in path.read_text().splitlines() if ln.strip()]
-    count = int(lines[0][0])
-    rows = lines[1:1 + count]
-    if len(rows) != count or count % 2 != 1:
-        raise ValueError(f"{path}: expected an odd number of locations ({count}) and one line each")
-    xy = np.array([[float(r[1]), float(r[2])] for r in rows])
-    pick = [k for k, r in enumerate(rows) if k > 0 and int(r[3]) == 0]
-    n = len(pick)
-    if 2 * n + 1 != count:
-        raise ValueError(f"{path}: {n} pick-ups for {count} locations")
-    order = [0, *pick, *(int(rows[k][4]) - 1 for k in pick), 0]  # pair: 1-based position of the partner
-    if any(int(rows[k][3]) != 1 or int(rows[k][4]) - 1 != p for p, k in zip(pick, order[n + 1:-1])):
-        raise ValueError(f"{path}: a pick-up's pair is not a delivery pointing back to it")
-    pts = xy[order]
-    d = np.floor(np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)) + 0.5)
-    sol = path.with_suffix(".sol")
-    bks = float(json.loads(sol.read_text())["cost"]) if sol.exists() else None
-    return d, n, bks
+    """``(dist, n, bks)`` of a PDTSP literature file through the suite's reader
+    (:func:`lavp_bench.sets.pdtsp.read_pdtsp`: spot order ``0`` depot, ``1..n`` pick-ups, ``n+i``
+    their deliveries, ``2n+1`` the depot again; classic semantics, nint Euclidean), ``bks`` the
+    ``.sol`` cost beside it (None without one)."""
+    inst = read_pdtsp(path)
+    return np.asarray(inst.costs, dtype=float), inst.n_users, inst.best_known.cost if inst.best_known else None
 
 
 def settings() -> list[tuple[str, bool, tuple[str, ...] | None]]:

@@ -4,12 +4,8 @@ solutions and PyVRP at equal time, one thread, in the same run.
     .venv/bin/python benchmarks/lns_literature.py --time 10 --out results/lns/runs.csv \
         ../shared/data/pdtsp-literature/Dumitrescu/prob35a.txt ...
 
-Each instance file is read by the small reader below (the set reader of ``lavp_bench.sets`` will
-replace it at merge): the literature's text format, position-indexed lines ``index x y [type
-pair]`` (depot first, ``type`` 0 pick-up / 1 delivery, ``pair`` the 1-based line position of the
-partner; the index column is ignored because it is unreliable), an optional ``-999`` terminator,
-nint Euclidean distances ``int(d + 0.5)`` and a closed tour: CP is the depot. The ``.sol`` beside
-it (JSON ``cost``) gives the BKS. Every reported cost is recomputed from the returned tour on the
+Each instance file is read by the suite's reader (:func:`lavp_bench.sets.pdtsp.read_pdtsp`:
+classic semantics, nint Euclidean, CP = the depot; the ``.sol`` beside it gives the BKS). Every reported cost is recomputed from the returned tour on the
 instance's matrix, after a precedence check. PyVRP (``pip install pyvrp==0.14.1``) gets the same
 integer matrix as one vehicle from the depot back to the depot with one shipment per request.
 """
@@ -18,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import platform
 import subprocess
@@ -30,24 +25,7 @@ import numpy as np
 
 from lavp_bench.algorithms.pdtsp_search import search
 from lavp_bench.algorithms.sequencing import is_valid_sequence
-
-
-def read_literature(path: Path) -> tuple[np.ndarray, int, list[int]]:
-    """``(d, n, location)``: the suite's ``(2n+2, 2n+2)`` spot matrix (0 = depot, 1..n pick-ups,
-    n+1..2n their deliveries, 2n+1 = the depot again) and each spot's 0-based line position."""
-    lines = [ln.split() for ln in path.read_text().splitlines() if ln.strip()]
-    count = int(lines[0][0])
-    rows = [r for r in lines[1:] if r[0] != "-999"][:count]
-    if len(rows) != count or count % 2 != 1:
-        raise ValueError(f"{path}: expected {count} location lines (depot + 2 x requests), got {len(rows)}")
-    xy = np.array([[float(r[1]), float(r[2])] for r in rows])
-    pickups = [k for k in range(1, count) if int(rows[k][3]) == 0]
-    partner = {k: int(rows[k][4]) - 1 for k in pickups}
-    n = len(pickups)
-    location = [0, *pickups, *(partner[k] for k in pickups), 0]
-    diff = xy[location][:, None, :] - xy[location][None, :, :]
-    d = np.floor(np.sqrt((diff ** 2).sum(-1)) + 0.5)
-    return d, n, location
+from lavp_bench.sets.pdtsp import read_pdtsp
 
 
 def tour_cost(d: np.ndarray, n: int, seq) -> float:
@@ -130,8 +108,8 @@ def main() -> int:
             w.writerow(["instance", "nodes", "solver", "time_limit_s", "seed", "cost", "bks", "gap_pct",
                         "t_to_1pct_s", "t_to_01pct_s", "wall_s", "commit", "machine"])
         for f in a.files:
-            d, n, _ = read_literature(f)
-            bks = float(json.loads(f.with_suffix(".sol").read_text())["cost"])
+            inst = read_pdtsp(f)
+            d, n, bks = np.asarray(inst.costs, dtype=float), inst.n_users, inst.best_known.cost
             runs = []
             t = time.perf_counter()
             r = search(d, n, time_limit=a.time, seed=a.seed)
