@@ -55,7 +55,7 @@ from lavp_bench.model.instance import Instance, parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import Solver, SolverOutput, parse_spec
 
-__all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "routing_warm_start", "in_arc_bound", "AUTO_DP_USERS", "METHODS"]
+__all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "stops_for_sequence", "routing_warm_start", "in_arc_bound", "AUTO_DP_USERS", "METHODS"]
 
 
 def walk_for_sequence(instance: Instance, layer: PathLayer, seq: list[int],
@@ -76,6 +76,12 @@ def walk_for_sequence(instance: Instance, layer: PathLayer, seq: list[int],
     check = check_route(instance, walk)
     distance = float(check.distance) if check.valid else cost
     return walk, distance, distance < cost - 1e-9 * max(1.0, abs(cost))
+
+
+def stops_for_sequence(instance: Instance, layer: PathLayer, seq: list[int]) -> list[tuple[int, int]] | None:
+    """The explicit stops of :func:`walk_for_sequence`'s walk on a capacity instance (None without one:
+    the first visit serves there, and the walk may be trimmed)."""
+    return None if instance.capacity is None else layer.route_stops(seq)
 
 
 def _physical_memory() -> int | None:
@@ -154,6 +160,7 @@ class ExactSolver(Solver):
                    "certified bound at the time limit")
     deterministic = True  # up to how far a time-limited branch-and-cut gets
     needs_grid = False
+    seats = True  # by the DP (branch-and-cut has no capacity cuts yet: see solve)
     reference = True
     Options = ExactOptions
     warmup = ""
@@ -173,10 +180,13 @@ class ExactSolver(Solver):
 
     def _too_big(self, instance: Instance) -> str | None:
         o, n = self.options, instance.n_users
-        method = o.method_for(n)
+        method = "dp" if instance.capacity is not None else o.method_for(n)
         cap = o.max_users if o.max_users is not None else (DEFAULT_MAX_USERS if method == "dp" else None)
         mem = dp_memory_bytes(n, o.dtype)
         if cap is not None and n > cap:
+            if instance.capacity is not None:
+                return (f"N={n} exceeds exact max_users={cap} for the DP, the only exact method with seats "
+                        f"(capacity {instance.capacity}; branch-and-cut has no capacity cuts yet); use ortools")
             return (f"N={n} exceeds exact max_users={cap} (DP needs ~{_size(mem)} / 3^{n} = {3 ** n:.3g} "
                     "states); use ortools or method=branch-and-cut")
         ram = _physical_memory()
@@ -195,14 +205,17 @@ class ExactSolver(Solver):
         t0 = time.perf_counter()
         layer = shortest_paths(instance, self.options.paths)
         t1 = time.perf_counter()
-        if self.options.method_for(instance.n_users) == "dp":
+        # seats: the DP prunes over-capacity states; branch-and-cut has no capacity cuts yet, so a
+        # capacity instance always takes the DP (above its reach it is skipped, see _too_big)
+        if self.options.method_for(instance.n_users) == "dp" or instance.capacity is not None:
             return self._solve_dp(instance, layer, t0, t1)
         return self._solve_bc(instance, layer, t0, t1, seed, time_limit)
 
     def _solve_dp(self, instance: Instance, layer: PathLayer, t0: float, t1: float) -> SolverOutput:
         n = instance.n_users
         try:
-            cost, seq = solve_sequence_dp(layer.dist, n, max(n, DEFAULT_MAX_USERS), dtype=self.options.dtype)
+            cost, seq = solve_sequence_dp(layer.dist, n, max(n, DEFAULT_MAX_USERS), dtype=self.options.dtype,
+                                          capacity=instance.capacity)
         except ValueError as e:  # only "no finite sequence" can get here: the size was checked above
             return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1)
         t2 = time.perf_counter()
@@ -229,7 +242,8 @@ class ExactSolver(Solver):
             notes.append(f"walk ends the route early ({distance:.6f} < sequence cost {cost:.6f}): the distance "
                          "matrix is not a shortest-path metric, so no proof")
         return SolverOutput(walk, message="; ".join(filter(None, notes)), prep_s=t1 - t0, solve_s=t2 - t1,
-                            claimed_distance=distance, bound=bound, proven_optimal=proven, stats=stats)
+                            claimed_distance=distance, bound=bound, proven_optimal=proven, stats=stats,
+                            stops=stops_for_sequence(instance, layer, seq))
 
     def _budget(self, time_limit: float | None, used: float) -> float | None:
         """Branch-and-cut seconds: the option's, else the harness's limit less what is used and a reserve."""

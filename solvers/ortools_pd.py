@@ -57,7 +57,7 @@ from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
-from solvers.exact import walk_for_sequence
+from solvers.exact import stops_for_sequence, walk_for_sequence
 
 __all__ = ["ORToolsSolver", "ORToolsOptions", "FIRST_SOLUTION_STRATEGIES", "METAHEURISTICS", "scaled_costs",
            "routing_sequence", "cpsat_sequence"]
@@ -138,9 +138,11 @@ class _RoutingAdapter:
         return seq
 
 
-def routing_sequence(dist: np.ndarray, n: int, opts: ORToolsOptions,
-                     limit: float) -> tuple[list[int] | None, dict[str, Any]]:
-    """OR-Tools routing on a ``(2N+2, 2N+2)`` spot matrix (``N >= 1``) for ``limit`` seconds.
+def routing_sequence(dist: np.ndarray, n: int, opts: ORToolsOptions, limit: float,
+                     capacity: int | None = None) -> tuple[list[int] | None, dict[str, Any]]:
+    """OR-Tools routing on a ``(2N+2, 2N+2)`` spot matrix (``N >= 1``) for ``limit`` seconds; with
+    ``capacity`` (seats) a capacity dimension (+1 at each pick-up, -1 at each drop-off) holds the
+    on-board count within it.
 
     Returns ``(seq, stats)``: the best sequence found (None if none) and ``status`` (the
     RoutingSearchStatus name) plus ``objective`` (unscaled integer objective). ``inf`` entries
@@ -166,6 +168,10 @@ def routing_sequence(dist: np.ndarray, n: int, opts: ORToolsOptions,
         routing.AddPickupAndDelivery(p, d)
         cp_solver.Add(routing.VehicleVar(p) == routing.VehicleVar(d))
         cp_solver.Add(count.CumulVar(p) < count.CumulVar(d))
+    if capacity is not None:
+        demand = [0] + [1] * n + [-1] * n + [0]
+        seats = routing.RegisterUnaryTransitCallback(lambda i: demand[ad.manager.IndexToNode(i)])
+        routing.AddDimensionWithVehicleCapacity(seats, 0, [int(capacity)], True, "seats")
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.Value.Value(opts.first_solution)
     params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.Value.Value(opts.metaheuristic)
@@ -210,9 +216,10 @@ def _trace_callback(trace: list, scale: int):
     return _trace_callback_class()(trace, scale)
 
 
-def cpsat_sequence(dist: np.ndarray, n: int, opts: ORToolsOptions,
-                   limit: float) -> tuple[list[int] | None, dict[str, Any]]:
-    """CP-SAT on a ``(2N+2, 2N+2)`` spot matrix (``N >= 1``) for at most ``limit`` seconds.
+def cpsat_sequence(dist: np.ndarray, n: int, opts: ORToolsOptions, limit: float,
+                   capacity: int | None = None) -> tuple[list[int] | None, dict[str, Any]]:
+    """CP-SAT on a ``(2N+2, 2N+2)`` spot matrix (``N >= 1``) for at most ``limit`` seconds; with
+    ``capacity`` (seats) a load variable per spot, carried along the chosen arcs, stays within it.
 
     Returns ``(seq, stats)``: the best sequence found (None if none: UNKNOWN within the limit,
     or INFEASIBLE where ``inf`` arcs leave no sequence) and ``status``, ``arcs``, ``objective``,
@@ -245,6 +252,11 @@ def cpsat_sequence(dist: np.ndarray, n: int, opts: ORToolsOptions,
         model.Add(pos[j] == pos[i] + 1).OnlyEnforceIf(x)
     for u in range(1, n + 1):
         model.Add(pos[u] < pos[u + n])
+    if capacity is not None:  # on board after each spot: +1 at a pick-up, -1 at a drop-off
+        load = [model.NewIntVar(0, int(capacity), f"load{i}") for i in range(S)]
+        model.Add(load[0] == 0)
+        for (i, j), x in arcs.items():
+            model.Add(load[j] == load[i] + (1 if 1 <= j <= n else -1 if n < j < cp else 0)).OnlyEnforceIf(x)
     model.Minimize(sum(int(costs[i, j]) * x for (i, j), x in arcs.items()))
 
     solver = cp_model.CpSolver()
@@ -277,6 +289,7 @@ class ORToolsSolver(Solver):
     description = "OR-Tools routing (heuristic) or CP-SAT (bound) pickup-and-delivery TSP on exact shortest paths"
     deterministic = True  # no randomness; but results depend on how far the time-limited search gets
     needs_grid = False
+    seats = True  # a capacity dimension (routing) or load variables (cpsat)
     reference = True
     Options = ORToolsOptions
     warmup = "time_limit=0.05"
@@ -302,7 +315,8 @@ class ORToolsSolver(Solver):
             seq, found = [0, 1], {"status": "TRIVIAL"}
         else:
             try:
-                seq, found = (routing_sequence if o.engine == "routing" else cpsat_sequence)(layer.dist, n, o, limit)
+                engine = routing_sequence if o.engine == "routing" else cpsat_sequence
+                seq, found = engine(layer.dist, n, o, limit, instance.capacity)
             except ValueError as e:
                 return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1,
                                     stats=stats)
@@ -332,4 +346,5 @@ class ORToolsSolver(Solver):
             # the bound stays valid: on a shortest-path metric the sequence optimum is the walk optimum
             proven = False
         return SolverOutput(walk, message="; ".join(filter(None, notes)), prep_s=t1 - t0, solve_s=t2 - t1,
-                            claimed_distance=distance, bound=bound, proven_optimal=proven, stats=stats)
+                            claimed_distance=distance, bound=bound, proven_optimal=proven, stats=stats,
+                            stops=stops_for_sequence(instance, layer, seq))

@@ -29,21 +29,27 @@ def neighbour_table(instance: Instance) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _best_walk(table, diag, start, car_park, pickups, dropoffs, walks, max_steps, seed):
+def _best_walk(table, diag, start, car_park, pickups, dropoffs, walks, max_steps, seed, capacity):
+    # capacity: seats; a user boards on a visit only with a seat free (n: never binds). at[u] / at[n + u]
+    # is the step of user u's pick-up / drop-off, the stops of a capacity instance.
     np.random.seed(seed)
     n = pickups.shape[0]
     buf = np.empty(max_steps + 1, dtype=np.int64)
     best = np.empty(max_steps + 1, dtype=np.int64)
     best_len, best_dist, completed = -1, np.inf, 0
     status = np.zeros(n, dtype=np.int64)  # 0 waiting, 1 on board, 2 served
+    at = np.zeros(2 * n, dtype=np.int64)
+    best_at = np.zeros(2 * n, dtype=np.int64)
     options = np.empty(8, dtype=np.int64)
     for _ in range(walks):
         status[:] = 0
-        cell, dist, served = start, 0.0, 0
+        cell, dist, served, on_board = start, 0.0, 0, 0
         buf[0] = cell
         for u in range(n):
-            if pickups[u] == cell:
+            if pickups[u] == cell and on_board < capacity:
                 status[u] = 1
+                on_board += 1
+                at[u] = 0
         steps = 0
         while not (served == n and cell == car_park):
             if steps == max_steps:
@@ -62,15 +68,20 @@ def _best_walk(table, diag, start, car_park, pickups, dropoffs, walks, max_steps
                 if status[u] == 1 and dropoffs[u] == cell:
                     status[u] = 2
                     served += 1
+                    on_board -= 1
+                    at[n + u] = steps
             for u in range(n):
-                if status[u] == 0 and pickups[u] == cell:
+                if status[u] == 0 and pickups[u] == cell and on_board < capacity:
                     status[u] = 1
+                    on_board += 1
+                    at[u] = steps
         if served == n and cell == car_park:
             completed += 1
             if dist < best_dist:
                 best_dist, best_len = dist, steps + 1
                 best[:best_len] = buf[:best_len]
-    return best[:max(best_len, 0)], completed
+                best_at[:] = at
+    return best[:max(best_len, 0)], completed, best_at
 
 
 @dataclass
@@ -88,6 +99,7 @@ class RandomWalkSolver(Solver):
 
     name = "random"
     description = "best of K uniformly random walks over legal moves (paper baseline)"
+    seats = True  # boards on a visit only with a seat free, and names those visits as its stops
     Options = RandomWalkOptions
     warmup = "walks=2"
     regression_specs = ("walks=50",)
@@ -102,12 +114,17 @@ class RandomWalkSolver(Solver):
         dropoffs = np.array([flat(u.dropoff) for u in instance.users], dtype=np.int64)
         diag = np.array([dx != 0 and dy != 0 for dx, dy in MOVES])
         t1 = time.perf_counter()
-        best, completed = _best_walk(table, diag, flat(instance.start), flat(instance.car_park), pickups, dropoffs,
-                                     self.options.walks, self.options.max_steps, seed % 2**32)
+        n, k = instance.n_users, instance.capacity
+        best, completed, at = _best_walk(table, diag, flat(instance.start), flat(instance.car_park), pickups,
+                                         dropoffs, self.options.walks, self.options.max_steps, seed % 2**32,
+                                         n if k is None else k)
         t2 = time.perf_counter()
         stats = {"completed_walks": int(completed), "walks": self.options.walks}
         if len(best) == 0:
             return SolverOutput(None, "incomplete", f"none of {self.options.walks} random walks finished within "
                                 f"max_steps={self.options.max_steps}", prep_s=t1 - t0, solve_s=t2 - t1, stats=stats)
         walk = [(int(c) // Y, int(c) % Y) for c in best]
-        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, stats=stats)
+        stops = None
+        if k is not None:  # the kernel's order on one visit: drop-offs, then pick-ups, each by user
+            stops = sorted(((int(at[s]), s + 1) for s in range(2 * n)), key=lambda ts: (ts[0], ts[1] <= n, ts[1]))
+        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, stats=stats, stops=stops)

@@ -27,7 +27,7 @@ from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
-from solvers.exact import walk_for_sequence
+from solvers.exact import stops_for_sequence, walk_for_sequence
 
 __all__ = ["VroomSolver", "VroomOptions", "vroom_sequence"]
 
@@ -55,8 +55,10 @@ class VroomOptions:
             raise ValueError(f"time_limit must be a non-negative number of seconds, got {self.time_limit!r}")
 
 
-def vroom_sequence(dist: np.ndarray, n: int, opts: VroomOptions, limit: float | None) -> tuple[list[int], dict[str, Any]]:
+def vroom_sequence(dist: np.ndarray, n: int, opts: VroomOptions, limit: float | None,
+                   capacity: int | None = None) -> tuple[list[int], dict[str, Any]]:
     """VROOM on a ``(2N+2, 2N+2)`` spot matrix (``N >= 1``); ``limit`` seconds at most (None: no limit).
+    With ``capacity`` (seats) each shipment has amount 1 and the vehicle that capacity.
 
     Returns the spot sequence IS .. CP and ``stats`` (``objective``: VROOM's integer cost / scale).
     Raises ValueError when the matrix has ``inf`` entries or scaled entries VROOM cannot hold.
@@ -74,10 +76,12 @@ def vroom_sequence(dist: np.ndarray, n: int, opts: VroomOptions, limit: float | 
                          f"{scaled.max():.3g} > {_MAX_ENTRY}); use a smaller scale")
     problem = vroom.Input()
     problem.set_durations_matrix(profile="car", matrix_input=scaled.astype(np.uint32))
-    problem.add_vehicle(vroom.Vehicle(id=0, start=0, end=2 * n + 1))
+    seats: dict[str, Any] = {} if capacity is None else {"capacity": vroom.Amount([int(capacity)])}
+    problem.add_vehicle(vroom.Vehicle(id=0, start=0, end=2 * n + 1, **seats))
+    amount: dict[str, Any] = {} if capacity is None else {"amount": vroom.Amount([1])}
     for u in range(n):  # step ids are spot indices: pick-up 1+u, drop-off 1+n+u
         problem.add_shipment(vroom.ShipmentStep(id=1 + u, location=1 + u),
-                             vroom.ShipmentStep(id=1 + n + u, location=1 + n + u))
+                             vroom.ShipmentStep(id=1 + n + u, location=1 + n + u), **amount)
     kw: dict[str, Any] = {"exploration_level": opts.exploration_level, "nb_threads": 1}
     if limit is not None:
         kw["timeout"] = timedelta(seconds=limit)
@@ -96,6 +100,7 @@ class VroomSolver(Solver):
     description = "VROOM vehicle-routing heuristic (shipments, one vehicle IS -> CP) on the exact spot matrix"
     deterministic = True  # one thread, no randomness; a time limit makes the result machine-dependent
     needs_grid = False
+    seats = True  # shipment amount 1, vehicle capacity K
     reference = False
     Options = VroomOptions
     warmup = ""
@@ -114,7 +119,7 @@ class VroomSolver(Solver):
             seq = [0, 1]
         else:
             try:
-                seq, found = vroom_sequence(layer.dist, n, o, limit)
+                seq, found = vroom_sequence(layer.dist, n, o, limit, instance.capacity)
             except ValueError as e:
                 return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1,
                                     stats=stats)
@@ -126,4 +131,5 @@ class VroomSolver(Solver):
         cost = sequence_cost(layer.dist, seq)
         stats["sequence"] = seq
         walk, distance, _ = walk_for_sequence(instance, layer, seq, cost)
-        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats)
+        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats,
+                            stops=stops_for_sequence(instance, layer, seq))

@@ -180,7 +180,7 @@ def test_deterministic_solver_runs_once_whatever_seeds(tmp_path, tiny_set):
     summary = run_sweep(tiny_set, ["fake-det"], tmp_path / "d.db", seeds=5, workers=0, progress=False)
     rows = stored(tmp_path / "d.db")
     assert summary.planned == 3 and len(rows) == 3 and {r["seed"] for r in rows} == {0}
-    assert all(r["stats"] == {"seed": 0} for r in rows)
+    assert all(r["stats"]["seed"] == 0 for r in rows)  # the harness adds "users" (detour, load) beside it
     assert rows[0]["prep_s"] == 0.25 and rows[0]["solve_s"] == 0.5
 
 

@@ -444,14 +444,26 @@ class PathLayer:
         ``trim`` cuts the walk where the route ends (all users served, standing on CP;
         :func:`lavp_bench.model.route.trim_to_route_end`): legs can pass over the last drop-off early and
         over CP later, and the route check rejects any step after the route ended. The cut walk
-        is a prefix, so it is never longer.
+        is a prefix, so it is never longer. On an instance with a ``capacity`` nothing is cut: serving
+        is by the stops (:meth:`route_stops`), and the walk reaches CP only after its last stop.
         """
         if len(seq) == 0:
             return []
         out = [self.walk(seq[0], seq[0])[0]]
         for a, b in zip(seq[:-1], seq[1:]):
             out.extend(self.walk(a, b)[1:])
-        return trim_to_route_end(self.instance, out) if trim else out
+        return trim_to_route_end(self.instance, out) if trim and self.instance.capacity is None else out
+
+    def route_stops(self, seq: Sequence[int]) -> list[tuple[int, int]]:
+        """The explicit stops of the untrimmed :meth:`route_walk` along ``seq``: ``(walk index, spot)``
+        for every pick-up and drop-off in ``seq`` (what a capacity instance's route check serves by)."""
+        n, t, out = self.instance.n_users, 0, []
+        for k, s in enumerate(seq):
+            if k:
+                t += len(self.walk(seq[k - 1], s)) - 1
+            if 1 <= s <= 2 * n:
+                out.append((t, int(s)))
+        return out
 
 
 def _matrix_layer(instance: Instance) -> PathLayer:

@@ -262,7 +262,7 @@ def _digits(states: np.ndarray, n: int) -> np.ndarray:
 
 
 def solve_sequence_dp(dist: np.ndarray, n_users: int, max_users: int = DEFAULT_MAX_USERS, *,
-                      dtype: DType = "auto") -> tuple[float, list[int]]:
+                      dtype: DType = "auto", capacity: int | None = None) -> tuple[float, list[int]]:
     """The optimal pick-up/drop-off sequence for ``dist`` by dynamic programming over ``3^N`` states.
 
     ``dist`` is ``(2N+2, 2N+2)`` in the spot index convention; it may be asymmetric, have zero
@@ -273,10 +273,17 @@ def solve_sequence_dp(dist: np.ndarray, n_users: int, max_users: int = DEFAULT_M
     ``dtype``: ``"auto"`` (float64 unless that would exceed :data:`FLOAT64_BUDGET`, i.e. float64
     up to N=15), ``"float32"`` or ``"float64"``; see the module docstring and
     :func:`dp_rounding_slack` for what float32 costs.
+    ``capacity`` (seats, DESIGN section 1): no state may have more than this many users on board;
+    such states are pruned (never entered), so the result is the optimum over sequences that
+    respect it. None: unlimited.
     Memory: :func:`dp_memory_bytes`. Raises ValueError above ``max_users``, on a malformed matrix
     and when no sequence has finite cost.
     """
     d, n = _check_matrix(dist, n_users)
+    if capacity is not None and (isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer))
+                                 or capacity < 1):
+        raise ValueError(f"capacity must be an integer >= 1 or None, got {capacity!r}")
+    pruned = capacity is not None and capacity < n  # with K >= N no state is over K
     if n > max_users:
         raise ValueError(
             f"N={n} exceeds max_users={max_users} for the exact DP: it has 3^{n} = {3 ** n:,} states "
@@ -309,9 +316,13 @@ def solve_sequence_dp(dist: np.ndarray, n_users: int, max_users: int = DEFAULT_M
         dig = _digits(new, n)
         V = vbuf[: n * size].reshape(n, size)
         B = np.empty((n, size), dtype=np.uint8)  # every (m, i) with dig[m, i] > 0 is written below
+        fits = None
+        if pruned:  # states with more than `capacity` on board stay at inf: never entered, never left
+            fits = (dig == 1).sum(axis=0) <= capacity
+            V.fill(inf)
         for m in range(n):
             for status in (1, 2):
-                sel = np.flatnonzero(dig[m] == status)
+                sel = np.flatnonzero((dig[m] == status) if fits is None else (dig[m] == status) & fits)
                 if not len(sel):
                     continue
                 prev = rank[new[sel] - pow3[m]]

@@ -55,8 +55,13 @@ class RunRecord(TypedDict, total=False):
     wait_max: Annotated[float | None, STORED, REPORT]
     ride_mean: Annotated[float | None, STORED, REPORT]
     ride_max: Annotated[float | None, STORED, REPORT]
+    # per-user detour (ride / own shortest path) and the most users on board: kept in stats["users"]
+    # (so dbs written before these columns read as they are), lifted out when rows are read
+    detour_mean: Annotated[float | None, DERIVED, REPORT]
+    detour_max: Annotated[float | None, DERIVED, REPORT]
+    load_max: Annotated[int | None, DERIVED, REPORT]
     message: Annotated[str | None, STORED, REPORT]
-    stats: Annotated[Json | None, STORED, REPORT, JSON]  # the solver's JSON-able extras (trace, ...)
+    stats: Annotated[Json | None, STORED, REPORT, JSON]  # the solver's JSON-able extras (trace, ...); the harness adds attempts, users (detour, load), stops
     walk: Annotated[list[Any] | None, STORED, JSON]
     versions: Annotated[dict[str, str] | None, STORED, REPORT, JSON]
     commit: Annotated[str | None, STORED, REPORT]
@@ -99,6 +104,18 @@ SQL_TYPES = {c: _sql_type(_HINTS[c]) for c in RUN_COLUMNS}
 #: The Python types of the numeric columns, for readers of text (the per-run CSV).
 INT_COLUMNS = tuple(c for c in (*RUN_COLUMNS, *DERIVED_COLUMNS) if _sql_type(_HINTS[c]) == "INTEGER")
 FLOAT_COLUMNS = tuple(c for c in (*RUN_COLUMNS, *DERIVED_COLUMNS) if _sql_type(_HINTS[c]) == "REAL")
+
+
+#: The derived columns :func:`user_columns` lifts out of ``stats["users"]``.
+USER_COLUMNS = ("detour_mean", "detour_max", "load_max")
+
+
+def user_columns(row: Mapping[str, Any]) -> dict[str, Any]:
+    """``detour_mean``, ``detour_max``, ``load_max`` of a run, from ``stats["users"]`` (None if absent)."""
+    stats = row.get("stats")
+    users = stats.get("users") if isinstance(stats, dict) else None
+    users = users if isinstance(users, dict) else {}
+    return {c: users.get(c) for c in USER_COLUMNS}
 
 
 def encode_json(value: Any) -> str:

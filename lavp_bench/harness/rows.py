@@ -46,6 +46,8 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
     if out.walk is None:
         return cast(RunRecord, row)
     row["walk"] = _jsonable(out.walk)
+    if out.stops is not None:  # kept with the walk so a stored run can be replayed (capacity instances)
+        row["stats"] = {**(row["stats"] or {}), "stops": _jsonable(out.stops)}
     if out.status != "ok":
         return cast(RunRecord, row)
     check = _check(inst, out, out.walk)
@@ -56,6 +58,13 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
     if check.wait:
         row.update(wait_mean=sum(check.wait) / len(check.wait), wait_max=max(check.wait),
                    ride_mean=sum(check.ride) / len(check.ride), ride_max=max(check.ride))
+    if not out.continuous:
+        detour = [d for d in check.detour if d is not None]
+        users = {"load_max": check.load_max,
+                 "detour_mean": sum(detour) / len(detour) if detour else None,
+                 "detour_max": max(detour) if detour else None}
+        row["stats"] = {**(row["stats"] or {}), "users": users}
+        row.update(users)
     if out.proven_optimal and check.distance is not None and out.claimed_distance is not None \
             and abs(check.distance - out.claimed_distance) > 1e-6 * max(1.0, check.distance):
         # a "proof" about another walk than the one returned is no proof
@@ -69,7 +78,7 @@ def _check(instance: Instance, out: SolverOutput, walk: list[Any]) -> Any:
         from lavp_bench.algorithms.continuous import check_continuous_route  # continuous geometry only when needed
 
         return check_continuous_route(instance, walk)
-    return check_route(instance, walk)
+    return check_route(instance, walk, out.stops)
 
 
 def _jsonable(v: Any) -> Any:

@@ -38,6 +38,7 @@ from lavp_bench.harness.record import (
     RunRecord,
     decode_json,
     encode_json,
+    user_columns,
 )
 from lavp_bench.model.errors import StoreError
 from lavp_bench.model.instance import Instance, parse_instance
@@ -406,6 +407,7 @@ def add_reference_columns(rows: list[RunRecord]) -> list[RunRecord]:
         r["gap_pct"] = gap_pct(r["distance"], r["optimum"]) if r["status"] == "ok" else None
         at_most = ref.get("proven", ref.get("bound"))
         r["gap_bound_pct"] = gap_pct(r["distance"], at_most) if r["status"] == "ok" else None
+        r.update(user_columns(r))  # type: ignore[typeddict-item]
     return rows
 
 

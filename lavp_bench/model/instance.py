@@ -16,6 +16,7 @@ Two kinds of instance share the format:
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -35,7 +36,8 @@ from lavp_bench.model.reading import read_text
 FORMAT = "lavp-instance/1"
 MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
-_KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "start", "car_park", "users", "meta"}
+_KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "capacity", "start", "car_park", "users",
+         "meta"}
 #: Route semantics of cost-matrix instances; files without ``semantics`` are ``"closure"``.
 SEMANTICS = ("closure", "classic")
 DEFAULT_SEMANTICS = "closure"
@@ -72,6 +74,8 @@ class Instance:
     meta: dict[str, Any] = field(default_factory=dict)
     source: str | None = None  # file it was loaded from, if any
     semantics: str = DEFAULT_SEMANTICS  # cost-matrix instances only: "closure" or "classic"
+    #: Seats (DESIGN section 1): at most this many users on board, served by explicit stops; None: unlimited.
+    capacity: int | None = None
 
     @property
     def n_users(self) -> int:
@@ -127,6 +131,8 @@ class Instance:
         else:
             d["costs"] = np.asarray(self.costs).tolist()
             d["semantics"] = self.semantics
+        if self.capacity is not None:
+            d["capacity"] = self.capacity
         d["start"] = _jsonable(self.start)
         d["car_park"] = _jsonable(self.car_park)
         d["users"] = [{"pickup": _jsonable(u.pickup), "dropoff": _jsonable(u.dropoff)} for u in self.users]
@@ -145,9 +151,9 @@ class Instance:
         """sha256 of the problem's canonical form: grid cells (even from a ``.map``), corner cutting,
         costs, semantics and spots. Name and meta are left out: they do not change the problem.
         ``semantics`` enters only when it is ``"classic"``, so closure instances keep the hashes
-        they had before the field existed."""
+        they had before the field existed; ``capacity`` enters only when set, for the same reason."""
         d = self.to_dict()
-        keys = ("format", "grid", "costs", "corner_cutting", "start", "car_park", "users")
+        keys = ("format", "grid", "costs", "corner_cutting", "capacity", "start", "car_park", "users")
         canonical = {k: d[k] for k in keys if k in d}
         if self.classic:
             canonical["semantics"] = "classic"
@@ -157,9 +163,15 @@ class Instance:
         """A copy with other users (same map, start and car park), optionally renamed / new meta."""
         inst = Instance(name or self.name, self.start, self.car_park, tuple(users), self.blocked,
                         self.corner_cutting, self.costs, dict(self.meta if meta is None else meta), None,
-                        self.semantics)
+                        self.semantics, self.capacity)
         validate(inst)
         return inst
+
+    def with_capacity(self, capacity: int | None, *, name: str | None = None) -> Instance:
+        """A copy with ``capacity`` seats (None: unlimited), optionally renamed; same map and users."""
+        _check_capacity(capacity, lambda fld, reason: InstanceError(reason, source=self.source, field=fld))
+        return dataclasses.replace(self, name=name or self.name, meta=dict(self.meta), source=None,
+                                   capacity=capacity)
 
 
 def _short(value: Any, limit: int = 60) -> str:
@@ -277,9 +289,18 @@ def parse_instance(data: Any, *, source: str | None = None) -> Instance:
         if not isinstance(u, dict) or set(u) != {"pickup", "dropoff"}:
             raise fail(f"users[{n}]", "must be an object with exactly 'pickup' and 'dropoff'")
         users.append(User(parse_spot(u["pickup"], f"users[{n}].pickup"), parse_spot(u["dropoff"], f"users[{n}].dropoff")))
-    inst = Instance(name, start, car_park, tuple(users), blocked, corner_cutting, costs, meta, source, semantics)
+    capacity = data.get("capacity")
+    _check_capacity(capacity, fail)
+    inst = Instance(name, start, car_park, tuple(users), blocked, corner_cutting, costs, meta, source, semantics,
+                    capacity)
     validate(inst)
     return inst
+
+
+def _check_capacity(capacity: Any, fail) -> None:
+    """``capacity`` is absent (None) or an integer >= 1 (a bool is no integer here)."""
+    if capacity is not None and (isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1):
+        raise fail("capacity", f"must be an integer >= 1 (seats), got {_short(capacity)}")
 
 
 def _check_values(value: Any, where: str, depth: int, fail) -> None:

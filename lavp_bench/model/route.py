@@ -1,16 +1,28 @@
 """The one route check every solver's walk goes through (DESIGN section 3).
 
 It replays a walk against DESIGN section 1 and recomputes everything the harness records: the
-distance, the event order and each user's wait and ride. Solvers' own claims are never used.
+distance, the event order, each user's wait, ride and detour ratio and the most users on board.
+Solvers' own claims are never used.
+
+Seats (an instance's ``capacity``): serving is then by explicit stops, ``(walk index, spot index)``
+pairs the solver returns with its walk (:attr:`lavp_bench.model.solver.SolverOutput.stops`); passing
+over a spot does nothing, and a stop that would seat more than ``capacity`` users makes the walk
+invalid at that step. Without a capacity the stops are ignored and the first visit serves, as
+before, so every existing result stays what it was.
 """
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from lavp_bench.model.grid import SQRT2, is_legal_move
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from lavp_bench.model.grid import MOVE_COSTS_ARRAY, SQRT2, is_legal_move, neighbour_ids
 from lavp_bench.model.instance import Instance
 
 
@@ -23,6 +35,10 @@ class RouteCheck:
     events: list[str] = field(default_factory=list)  # e.g. ["P1", "P2", "D1", "D2"] (1-based users)
     wait: list[float] = field(default_factory=list)  # per user: distance from start to pick-up
     ride: list[float] = field(default_factory=list)  # per user: distance from pick-up to drop-off
+    #: per user: ride over the user's own shortest pick-up -> drop-off distance (1 = no detour);
+    #: None where that distance is 0 (two nodes at cost 0 on a cost matrix)
+    detour: list[float | None] = field(default_factory=list)
+    load_max: int = 0  # the most users on board at once
     steps: int = 0
     violation: str | None = None
     step: int | None = None  # index into the walk of the offending cell
@@ -33,13 +49,18 @@ class RouteCheck:
         return " ".join(self.events)
 
 
-def check_route(instance: Instance, walk: Sequence[Any]) -> RouteCheck:
+def check_route(instance: Instance, walk: Sequence[Any], stops: Sequence[Any] | None = None) -> RouteCheck:
     """Replay ``walk`` (cells, or node indices on cost-matrix instances) and check it.
 
     Rules: the walk starts at IS (t=0 counts as a visit); each step is one legal move (grid) or
     one arc (cost matrix); user n is on board the first time the walk stands on ``P_n`` and served
     the first time it stands on ``D_n`` strictly after; the walk ends as soon as all users are
     served and it stands on CP, and not before.
+
+    With a ``capacity`` the walk serves only at its ``stops``: ``[t, s]`` pairs (walk index ``t``,
+    spot index ``s`` in ``1..2N``; ``walk[t]`` must be spot ``s``), in walk order, each spot once,
+    which board user ``s`` (``s <= N``) or drop off user ``s - N``, in the order listed; boarding a
+    user with every seat taken is a violation at that step. Without a capacity ``stops`` is ignored.
 
     On a ``classic`` cost-matrix instance the walk is exactly the node sequence: it steps only
     onto the instance's spot nodes, each once, and every step acts (a pick-up, a drop-off after
@@ -55,12 +76,19 @@ def check_route(instance: Instance, walk: Sequence[Any]) -> RouteCheck:
             return RouteCheck(False, violation=f"walk entry {c!r} is not {what}", step=i)
         cells.append(entry)
     serving = ServingState(instance)
+    by_step: dict[int, list[int]] | None = None
+    if instance.capacity is not None:
+        by_step, why, at = _parse_stops(instance, cells, stops)
+        if why:
+            return RouteCheck(False, violation=why, step=at)
     n_straight = n_diag = 0
     extra = 0.0  # cost-matrix distance
     visited = {cells[0]}  # nodes stepped on (classic semantics)
     if cells[0] != instance.start:
         return RouteCheck(False, violation=f"walk starts at {_show(cells[0])}, not at IS {_show(instance.start)}", step=0)
-    serving.visit(cells[0], 0.0)
+    why = serving.arrive(0, cells[0], 0.0, by_step)
+    if why:
+        return RouteCheck(False, violation=why, step=0, events=serving.events)
     for i in range(1, len(cells)):
         if serving.done(cells[i - 1]):
             return RouteCheck(False, violation=f"walk goes on after the route ended (all served, on CP) at step {i - 1}",
@@ -85,18 +113,97 @@ def check_route(instance: Instance, walk: Sequence[Any]) -> RouteCheck:
                     return RouteCheck(False, violation=why, step=i, events=serving.events)
                 visited.add(b)
             extra += float(instance.costs[a, b])
-        serving.visit(b, n_straight + n_diag * SQRT2 + extra)
+        why = serving.arrive(i, b, n_straight + n_diag * SQRT2 + extra, by_step)
+        if why:
+            return RouteCheck(False, violation=why, step=i, events=serving.events)
     if not serving.done(cells[-1]):
         missing = [f"user {u + 1} ({'not picked up' if p is None else 'not dropped off'})"
                    for u, (p, d) in enumerate(zip(serving.picked_at, serving.served_at)) if d is None]
         why = "unserved: " + ", ".join(missing) if missing else f"ends at {_show(cells[-1])}, not at CP {_show(instance.car_park)}"
         return RouteCheck(False, violation=why, step=len(cells) - 1, events=serving.events)
     distance = n_straight + n_diag * SQRT2 + extra
+    ride = [float(d - p) for d, p in zip(serving.served_at, serving.picked_at)]
     return RouteCheck(
         True, distance=distance, events=serving.events, steps=len(cells) - 1,
-        wait=[float(p) for p in serving.picked_at],
-        ride=[float(d - p) for d, p in zip(serving.served_at, serving.picked_at)],
+        wait=[float(p) for p in serving.picked_at], ride=ride,
+        detour=[r / s if s > 0 else None for r, s in zip(ride, direct_distances(instance))],
+        load_max=serving.load_max,
     )
+
+
+def _parse_stops(instance: Instance, cells: list[Any], stops: Sequence[Any] | None
+                 ) -> tuple[dict[int, list[int]], str | None, int]:
+    """The stops of a capacity instance by walk index, or ``(_, why, step)`` when they are malformed."""
+    k = instance.capacity
+    if stops is None:
+        return {}, f"capacity {k} is set, so the walk must name its stops (none given)", 0
+    n, by_step, seen, last = instance.n_users, {}, set(), 0
+    for j, stop in enumerate(stops):
+        pair = _as_cell(stop)  # [t, s]: two integers, like a cell
+        if pair is None:
+            return {}, f"stop {j} {stop!r} is not [walk index, spot index]", 0
+        t, s = pair
+        if not 0 <= t < len(cells):
+            return {}, f"stop {j} is at walk index {t}, outside the walk (0..{len(cells) - 1})", 0
+        if t < last:
+            return {}, f"stop {j} (walk index {t}) comes before the previous stop (walk index {last})", t
+        if not 1 <= s <= 2 * n:
+            return {}, f"stop {j} names spot {s}, not a pick-up or drop-off (1..{2 * n})", t
+        if s in seen:
+            return {}, f"stop {j}: spot {s} ({_event(s, n)}) is stopped at twice", t
+        spot = instance.spots[s]
+        if cells[t] != (tuple(spot) if instance.is_grid else spot):
+            return {}, (f"stop {j} ({_event(s, n)} at {_show(spot)}) is at walk index {t}, "
+                        f"which stands on {_show(cells[t])}"), t
+        seen.add(s)
+        last = t
+        by_step.setdefault(t, []).append(s)
+    return by_step, None, 0
+
+
+def _event(s: int, n: int) -> str:
+    return f"P{s}" if s <= n else f"D{s - n}"
+
+
+_DIRECT: weakref.WeakKeyDictionary[Instance, list[float]] = weakref.WeakKeyDictionary()
+
+
+def direct_distances(instance: Instance) -> list[float]:
+    """Each user's own shortest distance from pick-up to drop-off (the detour ratio's denominator).
+
+    Grid: 8-connected shortest paths over the legal moves (:func:`lavp_bench.model.grid.neighbour_ids`);
+    cost matrix: the matrix's shortest-path closure, or the direct arc under ``classic`` semantics
+    (each node once along direct arcs). Computed once per instance (scipy's Dijkstra).
+    """
+    if instance in _DIRECT:
+        return _DIRECT[instance]
+    users = instance.users
+    if not users:
+        out: list[float] = []
+    elif instance.classic:
+        out = [float(instance.costs[u.pickup, u.dropoff]) for u in users]  # type: ignore[index]
+    else:
+        if instance.is_grid:
+            nbr = neighbour_ids(instance.blocked, instance.corner_cutting)  # type: ignore[arg-type]
+            X, Y = instance.shape
+            src = np.repeat(np.arange(X * Y), 8)
+            dst = nbr.reshape(-1)
+            ok = dst >= 0
+            graph = csr_matrix((np.tile(MOVE_COSTS_ARRAY, X * Y)[ok], (src[ok], dst[ok])), shape=(X * Y, X * Y))
+            node = {u: u[0] * Y + u[1] for user in users for u in (user.pickup, user.dropoff)}  # type: ignore[index]
+        else:
+            costs = np.asarray(instance.costs, dtype=np.float64).copy()
+            np.fill_diagonal(costs, 0.0)
+            # csgraph reads 0 as "no arc": a tiny stand-in keeps zero-cost arcs, rounded away below
+            graph = csr_matrix(np.where(costs == 0, 1e-300, costs))
+            node = {u: int(u) for user in users for u in (user.pickup, user.dropoff)}  # type: ignore[call-overload]
+        sources = sorted({node[u.pickup] for u in users})
+        d = dijkstra(graph, indices=sources)
+        row = {s: i for i, s in enumerate(sources)}
+        out = [float(d[row[node[u.pickup]], node[u.dropoff]]) for u in users]
+        out = [0.0 if v < 1e-200 else v for v in out]
+    _DIRECT[instance] = out
+    return out
 
 
 def trim_to_route_end(instance: Instance, walk: Sequence[Any]) -> list[Any]:
@@ -129,18 +236,56 @@ class ServingState:
         self.served_at: list[float | None] = [None] * instance.n_users
         self.left = instance.n_users
         self.events: list[str] = []
+        self.n_users, self.capacity = instance.n_users, instance.capacity
+        self.on_board = self.load_max = 0
+
+    def arrive(self, t: int, cell: Any, dist: float, by_step: dict[int, list[int]] | None) -> str | None:
+        """Walk index ``t`` stands on ``cell``: serve by first visit (``by_step`` None) or at the stops
+        ``by_step[t]`` (spot indices, capacity instances). Returns a violation, or None."""
+        if by_step is None:
+            self.visit(cell, dist)
+            return None
+        for s in by_step.get(t, ()):
+            why = self.stop(s, dist)
+            if why:
+                return f"stop {_event(s, self.n_users)} at walk index {t}: {why}"
+        return None
+
+    def stop(self, s: int, dist: float) -> str | None:
+        """An explicit stop at spot ``s`` (``1..2N``): board or drop off that user; a violation, or None."""
+        n = self.n_users
+        u = s - 1 if s <= n else s - n - 1
+        if s <= n:
+            if self.capacity is not None and self.on_board >= self.capacity:
+                return (f"boarding user {u + 1} would seat {self.on_board + 1} users, over the capacity "
+                        f"of {self.capacity}")
+            self._board(u, dist)
+        else:
+            if self.picked_at[u] is None:
+                return f"user {u + 1} is dropped off before being picked up"
+            self._serve(u, dist)
+        return None
+
+    def _board(self, u: int, dist: float) -> None:
+        self.picked_at[u] = dist
+        self.events.append(f"P{u + 1}")
+        self.on_board += 1
+        self.load_max = max(self.load_max, self.on_board)
+
+    def _serve(self, u: int, dist: float) -> None:
+        self.served_at[u] = dist
+        self.left -= 1
+        self.on_board -= 1
+        self.events.append(f"D{u + 1}")
 
     def visit(self, cell: Any, dist: float) -> None:
         # drop-offs first: P_n != D_n, so one visit never boards and serves the same user
         for u in self.dropoffs.get(cell, ()):
             if self.picked_at[u] is not None and self.served_at[u] is None:
-                self.served_at[u] = dist
-                self.left -= 1
-                self.events.append(f"D{u + 1}")
+                self._serve(u, dist)
         for u in self.pickups.get(cell, ()):
             if self.picked_at[u] is None:
-                self.picked_at[u] = dist
-                self.events.append(f"P{u + 1}")
+                self._board(u, dist)
 
     def done(self, cell: Any) -> bool:
         return self.left == 0 and cell == self.car_park

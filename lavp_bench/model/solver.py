@@ -50,6 +50,9 @@ class SolverOutput:
     bound: float | None = None  # a proven lower bound on the optimum, if the solver has one
     proven_optimal: bool = False  # the solver proved its walk optimal (exact DP, CP-SAT OPTIMAL)
     continuous: bool = False  # walk is a polyline in continuous 2D space, not grid cells
+    #: Explicit stops ``[[walk index, spot index], ...]`` (spot 1..N boards user n, N+1..2N drops off),
+    #: needed on instances with a ``capacity`` (DESIGN section 1, :func:`lavp_bench.model.route.check_route`)
+    stops: list[tuple[int, int]] | None = None
     stats: dict[str, Any] = field(default_factory=dict)  # JSON-able extras (layer times, curves)
 
     def __post_init__(self) -> None:
@@ -65,7 +68,7 @@ class Solver(ABC):
     Everything the harness, the experiments, the reports and the regression sweep need to know
     about a solver is declared here, with a default, so a plug-in gets all of it:
 
-    - what it applies to: ``needs_grid`` and :meth:`skip` (``applies_to`` asks both);
+    - what it applies to: ``needs_grid``, ``seats`` and :meth:`skip` (``applies_to`` asks all three);
     - its warm-up: ``warmup`` (options of a cheap run on a tiny instance, or None: import only);
     - its display label from its options: :meth:`label`;
     - its regression: ``regression_specs`` (the options it runs with in the project's regression
@@ -78,6 +81,9 @@ class Solver(ABC):
     description: ClassVar[str] = ""
     deterministic: ClassVar[bool] = False  # runs once per instance whatever --seeds says
     needs_grid: ClassVar[bool] = True  # skipped on cost-matrix instances
+    #: Honours an instance's ``capacity`` (returns explicit stops, never seats more than K); False:
+    #: skipped on capacity instances with the reason, until the solver opts in.
+    seats: ClassVar[bool] = False
     reference: ClassVar[bool] = False  # its runs define the optimum / best-known value of an instance
     resources: ClassVar[dict[str, float]] = {"num_cpus": 1}  # what one run needs (Ray task options)
     #: Options (``key=value,...``; "" = the defaults) of a cheap run on a tiny grid instance that
@@ -106,6 +112,8 @@ class Solver(ABC):
         """Why this solver does not apply to ``instance`` (recorded as ``skipped``), or None."""
         if self.needs_grid and not instance.is_grid:
             return f"{self.name} needs a grid instance; {instance.name} is a cost matrix"
+        if instance.capacity is not None and not self.seats:
+            return f"{self.name} does not support seats; {instance.name} has capacity {instance.capacity}"
         return None
 
     def applies_to(self, instance: Instance) -> bool:

@@ -226,7 +226,7 @@ class DLACOSolver(Solver):
         """Ant paths need a grid; with ``paths=exact`` cost-matrix instances are fine too."""
         if self.options.paths == "ant" and not instance.is_grid:
             return f"dlaco with paths=ant needs a grid instance; {instance.name} is a cost matrix (use paths=exact)"
-        return None
+        return super().skip(instance)
 
     # ----------------------------------------------------------------------------- layer 1
 
