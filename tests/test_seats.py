@@ -244,7 +244,7 @@ def test_a_solver_that_does_not_opt_in_is_skipped_with_the_reason():
     assert why and "capacity 2" in why and "no-seats-test" in why
 
 
-@pytest.mark.parametrize("name", ["exact", "insertion", "ortools", "ortools:engine=cpsat,time_limit=5", "vroom", "random:walks=200"])
+@pytest.mark.parametrize("name", ["exact", "insertion", "ortools", "ortools:engine=cpsat,time_limit=5", "vroom", "random:walks=200", "dlaco:iterations=3,ants=5,sequence_iterations=5,sequence_ants=5", "dlaco:paths=exact"])
 @pytest.mark.parametrize("capacity", [1, 2, 3])
 def test_seat_solvers_return_valid_walks_within_capacity(name, capacity):
     rows = ["........", "..##....", "........", "....#...", "........"]
@@ -256,3 +256,27 @@ def test_seat_solvers_return_valid_walks_within_capacity(name, capacity):
     assert r.load_max <= capacity
     exact = get_solver_class("exact")().solve(inst, seed=0)
     assert r.distance >= check_route(inst, exact.walk, exact.stops).distance - 1e-9
+
+
+# ------------------------------------------------------------------------------------ the gym env
+
+
+def test_env_boards_only_with_a_free_seat_and_its_stops_pass_the_route_check():
+    from lavp_bench.rl.env import LAVPEnv
+
+    # IS (0,0); P1 (0,1), P2 (0,2), D1 (0,3), D2 (0,4), CP (0,5); K=1: moving right passes P2 while full
+    inst = make_grid(["......"], [0, 0], [0, 5], [([0, 1], [0, 3]), ([0, 2], [0, 4])]).with_capacity(1)
+    env = LAVPEnv(inst)
+    obs, info = env.reset()
+    assert obs.shape == env.observation_space.shape == (4 + 5 * 2 + 1,) and obs[-1] == 1.0
+    right, left = 3, 2
+    walk = [(0, 0)]
+    for a in (right, right, right, left, right, right, right):
+        obs, _, terminated, _, info = env.step(a)
+        walk.append(env.cell)
+    assert terminated and info["seats_left"] == 1
+    r = check_route(inst, walk, info["stops"])
+    assert r.valid and r.load_max == 1 and r.events == ["P1", "D1", "P2", "D2"]
+    assert r.distance == pytest.approx(env.distance)
+    with pytest.raises(ValueError, match="with seats"):
+        env.reset(options={"instance": inst.with_capacity(None)})

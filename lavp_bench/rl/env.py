@@ -18,6 +18,15 @@ build the env with ``max_users=M``: an instance with fewer users is padded with 
 on CP and already served (they never earn a reward). The map itself is not in the observation
 (as in the paper); the action mask in ``info`` carries the local obstacles.
 
+**Seats** (an instance's ``capacity`` K, :class:`LAVPEnv` only): a user boards on arriving at ``P_n``
+only while a seat is free, and the observation ends with one more entry, the seats left ``/ K``
+(length ``4 + 5N + 1``; an env built on a capacity instance switches only to capacity instances).
+Arriving at a pick-up with every seat taken passes over it (DESIGN section 1: passing is not a
+stop), so that move stays legal and the action mask is unchanged; ``info["seats_left"]`` and
+``info["stops"]`` (``[walk index, spot index]`` of every boarding and drop-off so far, what
+:func:`lavp_bench.model.route.check_route` serves by) come with every step. The vector env has no
+seats yet and refuses capacity instances.
+
 **Actions**: ``Discrete(8)`` in the paper's order, :data:`lavp_bench.model.grid.MOVES`.
 
 **Reward** (eq. 20, ``p`` default 10): ``-p`` for a move off the grid, onto an obstacle or (with
@@ -132,7 +141,9 @@ class LAVPEnv(gym.Env):
         self.render_mode, self.render_cell_px = render_mode, int(render_cell_px)
         self.shape = inst.shape
         self.n_obs_users = inst.n_users if max_users is None else int(max_users)
-        self.observation_space = spaces.Box(0.0, 1.0, shape=(4 + 5 * self.n_obs_users,), dtype=np.float32)
+        self.seats = inst.capacity is not None  # observes the seats left (one more entry)
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(4 + 5 * self.n_obs_users + self.seats,),
+                                            dtype=np.float32)
         self.action_space = spaces.Discrete(8)
         self._set_instance(inst)
         self._reset_state()
@@ -146,6 +157,9 @@ class LAVPEnv(gym.Env):
         if inst.n_users > self.n_obs_users:
             raise ValueError(f"this env observes at most {self.n_obs_users} users; {inst.name} has {inst.n_users}"
                              " (build it with max_users=...)")
+        if hasattr(self, "seats") and (inst.capacity is not None) != self.seats:
+            raise ValueError(f"this env was built {'with' if self.seats else 'without'} seats; {inst.name} has "
+                             f"{'no capacity' if inst.capacity is None else f'capacity {inst.capacity}'}")
         self.instance = inst
         self._static_obs = static_observation(inst, self.n_obs_users)
 
@@ -154,20 +168,31 @@ class LAVPEnv(gym.Env):
         self.status = [WAITING] * self.instance.n_users
         self.t = 0
         self.distance = 0.0
+        self.steps = 0  # legal moves made: the walk index of the current cell
+        self.stops: list[tuple[int, int]] = []
         self._visit(self.cell)  # the start cell counts as visited at t=0
 
     def _visit(self, cell: Cell) -> list[str]:
         """Apply eq. (8) on arriving at ``cell``; returns the events (drop-offs first, as check_route)."""
         events = []
-        for n, u in enumerate(self.instance.users):
+        inst = self.instance
+        for n, u in enumerate(inst.users):
             if u.dropoff == cell and self.status[n] == ON_BOARD:
                 self.status[n] = SERVED
                 events.append(f"D{n + 1}")
-        for n, u in enumerate(self.instance.users):
-            if u.pickup == cell and self.status[n] == WAITING:
+                self.stops.append((self.steps, inst.dropoff_index(n)))
+        for n, u in enumerate(inst.users):
+            if u.pickup == cell and self.status[n] == WAITING and self.seats_left != 0:
                 self.status[n] = ON_BOARD
                 events.append(f"P{n + 1}")
+                self.stops.append((self.steps, inst.pickup_index(n)))
         return events
+
+    @property
+    def seats_left(self) -> int | None:
+        """Free seats now (None: the instance has no capacity)."""
+        k = self.instance.capacity
+        return None if k is None else k - sum(s == ON_BOARD for s in self.status)
 
     @property
     def all_served(self) -> bool:
@@ -198,6 +223,7 @@ class LAVPEnv(gym.Env):
             cost = MOVE_COSTS[a]
             self.cell = target
             self.distance += cost
+            self.steps += 1
             events = self._visit(target)
             bonus = sum(2 * p if e[0] == "P" else 4 * p for e in events)
             if target == inst.car_park and self.all_served:
@@ -212,12 +238,18 @@ class LAVPEnv(gym.Env):
         return self._obs(), float(reward), terminated, truncated, self._info(events)
 
     def _obs(self) -> np.ndarray:
-        return observation(self._static_obs, self.shape, self.cell, self.status, self.n_obs_users)
+        obs = observation(self._static_obs, self.shape, self.cell, self.status, self.n_obs_users)
+        if self.seats:
+            obs = np.append(obs, np.float32(self.seats_left / self.instance.capacity))  # type: ignore[operator]
+        return obs
 
     def _info(self, events: list[str]) -> dict[str, Any]:
         mask = action_mask(self.instance.blocked, self.cell, self.instance.corner_cutting)
-        return {"action_mask": mask, "status": np.array(self.status, dtype=np.int8), "distance": self.distance,
+        info = {"action_mask": mask, "status": np.array(self.status, dtype=np.int8), "distance": self.distance,
                 "t": self.t, "events": events}
+        if self.seats:
+            info.update(seats_left=self.seats_left, stops=list(self.stops))
+        return info
 
     def action_masks(self) -> np.ndarray:
         """Legal actions from the current cell (the sb3-contrib MaskablePPO convention)."""
@@ -266,6 +298,9 @@ class InstanceTable:
             raise ValueError("need at least one instance")
         for inst in instances:
             _check_grid(inst)
+            if inst.capacity is not None:
+                raise ValueError(f"{inst.name} has capacity {inst.capacity}: the vector env has no seats yet "
+                                 "(use LAVPEnv)")
         self.instances = list(instances)
         self.shape = instances[0].shape
         for inst in instances:

@@ -312,7 +312,7 @@ def ant_colonies(nbr, etab, htab, detour, beta, eps, src, dst, tgt, tmax, seeds,
 
 
 @njit(cache=True)
-def ant_sequence(dist, n, ants, iterations, alpha, beta, rho, mu, tau0, evap_all, seed, history):
+def ant_sequence(dist, n, ants, iterations, alpha, beta, rho, mu, tau0, evap_all, seed, history, capacity):
     """Ant colony over the spot graph (paper Algorithm 2): returns ``(best order, its cost, improvements)``.
 
     ``history`` (float64, at least ``iterations`` long) receives the best cost after each iteration
@@ -324,6 +324,8 @@ def ant_sequence(dist, n, ants, iterations, alpha, beta, rho, mu, tau0, evap_all
     an iteration sample with the same pheromone; then, in ant order, each ant that beats the best
     order so far becomes the best and updates pheromone on its arcs, ``tau <- (1-rho) tau + mu / L``
     (eqs. 17-18; with ``evap_all`` every arc evaporates).
+
+    ``capacity`` (seats; ``n`` when unlimited): an ant never moves to a pick-up with every seat taken.
     """
     S = 2 * n + 2
     cp = S - 1
@@ -352,19 +354,21 @@ def ant_sequence(dist, n, ants, iterations, alpha, beta, rho, mu, tau0, evap_all
             visited[:] = False
             cur = 0
             cost = 0.0
+            on_board = 0
             tours[k, 0] = 0
             for step in range(1, 2 * n + 1):
                 m = -np.inf
+                full = on_board >= capacity
                 for j in range(1, 2 * n + 1):
                     lw[j] = -np.inf
-                    if visited[j] or (j > n and not visited[j - n]):
+                    if visited[j] or (j > n and not visited[j - n]) or (j <= n and full):
                         continue
                     lw[j] = logtaua[cur, j] + logeta[cur, j]
                     if lw[j] > m:
                         m = lw[j]
                 total = 0.0
                 for j in range(1, 2 * n + 1):
-                    feasible = not visited[j] and (j <= n or visited[j - n])
+                    feasible = not visited[j] and ((j <= n and not full) or (j > n and visited[j - n]))
                     if lw[j] > -np.inf:
                         lw[j] = math.exp(lw[j] - m)
                     elif feasible and m == -np.inf:  # every candidate infinitely far: uniform
@@ -383,6 +387,7 @@ def ant_sequence(dist, n, ants, iterations, alpha, beta, rho, mu, tau0, evap_all
                         if x < acc:
                             break
                 visited[chosen] = True
+                on_board += 1 if chosen <= n else -1
                 cost += dist[cur, chosen]
                 cur = chosen
                 tours[k, step] = chosen

@@ -200,7 +200,7 @@ def _ensure_compiled() -> float:
     one = np.ones(1, dtype=np.int64)
     kern.ant_colonies(nbr, etab, htab, False, 12.0, 0.1, np.zeros(1, np.int64), 3 * one, 0 * one, 5 * one,
                       np.ones(1, np.uint64), 2, 2, 1.1, 0.5, 10.0, 1.0, True, False, False)
-    kern.ant_sequence(np.ones((4, 4)), 1, 2, 2, 1.1, 12.0, 0.5, 10.0, 1.0, False, np.uint64(1), np.empty(2))
+    kern.ant_sequence(np.ones((4, 4)), 1, 2, 2, 1.1, 12.0, 0.5, 10.0, 1.0, False, np.uint64(1), np.empty(2), 1)
     _COMPILED = True
     return time.perf_counter() - t0
 
@@ -212,6 +212,7 @@ class DLACOSolver(Solver):
     description = "double-layer ant colony optimisation (paper Alg. 1 + 2); layers swappable for exact ones"
     deterministic = False
     needs_grid = False  # paths=exact also runs on cost-matrix instances; see skip()
+    seats = True  # ants never pick up when full; the walk names its stops
     Options = DLACOOptions
     warmup = "ants=2,iterations=1,sequence_ants=2,sequence_iterations=1"
     regression_specs = ("iterations=3,ants=5,sequence_iterations=5,sequence_ants=5", "paths=exact,sequence=exact")
@@ -324,7 +325,7 @@ class DLACOSolver(Solver):
             order, cost, improvements = kern.ant_sequence(
                 np.ascontiguousarray(dist, dtype=np.float64), n, int(o.sequence_ants), int(o.sequence_iterations),
                 float(o.alpha), float(o.beta), float(o.rho), float(o.mu), float(o.tau0), o.evaporation == "all",
-                seq_seed, history)
+                seq_seed, history, n if instance.capacity is None else instance.capacity)
             seq = [int(s) for s in order]
             stats["sequence_improvements"] = int(improvements)
             # anytime curve: [s since layer 2 began, best order cost] at each improving iteration and the
@@ -336,7 +337,7 @@ class DLACOSolver(Solver):
             stats.update(trace=trace, trace_time="interpolated: iterations taken as equally long")
         else:
             try:
-                cost, seq = solve_sequence_dp(dist, n)
+                cost, seq = solve_sequence_dp(dist, n, capacity=instance.capacity)
             except ValueError as e:  # beyond the DP's max_users
                 stats["layer2_s"] = time.perf_counter() - t1
                 return SolverOutput(None, "incomplete", f"sequence=exact: {e}", prep_s=t1 - t0,
@@ -345,9 +346,13 @@ class DLACOSolver(Solver):
         t2 = time.perf_counter()
 
         walk = [tuple(instance.start) if instance.is_grid else instance.start]
+        stops = []  # (walk index, spot) of each pick-up and drop-off: a capacity instance's stops
         for a, b in zip(seq[:-1], seq[1:]):
             walk.extend(walks[a, b][1:])
-        walk = trim_to_route_end(instance, walk)
+            if b <= 2 * n:
+                stops.append((len(walk) - 1, b))
+        if instance.capacity is None:
+            walk, stops = trim_to_route_end(instance, walk), None
         if instance.is_grid:
             walk = [(int(x), int(y)) for x, y in walk]
         stats.update(
@@ -355,4 +360,4 @@ class DLACOSolver(Solver):
             ant_dist=([[float(v) if np.isfinite(v) else None for v in row] for row in dist]
                       if o.paths == "ant" else None),
         )
-        return SolverOutput(walk, "ok", prep_s=t1 - t0, solve_s=t2 - t1, stats=stats)
+        return SolverOutput(walk, "ok", prep_s=t1 - t0, solve_s=t2 - t1, stats=stats, stops=stops)
