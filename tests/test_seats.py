@@ -280,3 +280,24 @@ def test_env_boards_only_with_a_free_seat_and_its_stops_pass_the_route_check():
     assert r.distance == pytest.approx(env.distance)
     with pytest.raises(ValueError, match="with seats"):
         env.reset(options={"instance": inst.with_capacity(None)})
+
+
+# ----------------------------------------------------------------------------------- bench seats
+
+
+def test_bench_seats_on_grubhub(tmp_path):
+    from lavp_bench.experiments.seats import SeatsConfig, run_seats
+
+    cfg = SeatsConfig(capacities=(1, 2, None), sets=("grubhub",), grubhub_users=(3,), grubhub_per_size=1,
+                      ortools_time=0.3, workers=0, dlaco="dlaco:paths=exact,sequence_iterations=5,sequence_ants=5")
+    result = run_seats(tmp_path, cfg, progress=False)
+    rows = [r for r in __import__("csv").DictReader(open(tmp_path / "runs.csv"))]
+    assert rows and not [r for r in rows if r["status"] not in ("ok",)], [r["message"] for r in rows]
+    loads = {(r["instance"], r["solver"]): int(r["load_max"]) for r in rows}
+    assert all(v <= 1 for (i, _), v in loads.items() if i.endswith("-k1"))
+    exact = {r["instance"]: float(r["distance"]) for r in rows if r["solver"] == "exact"}
+    free = next(v for k, v in exact.items() if not k.endswith(("-k1", "-k2")))
+    assert exact[next(k for k in exact if k.endswith("-k1"))] >= exact[next(k for k in exact if k.endswith("-k2"))] >= free
+    text = (tmp_path / "seats.md").read_text()
+    assert "Invalid runs: 0" in text and "Exact DP under a capacity" in text
+    assert {"seats.md", "seats.csv", "runs.csv"} <= set(result.written)

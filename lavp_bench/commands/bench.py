@@ -8,6 +8,8 @@
   certified gap where no proof came, heuristics against the proof or bound.
 - ``bench city``: what the 8-connected grid costs against the continuous (visibility-graph)
   optimum on the city instances.
+- ``bench seats``: capacity 1, 2, 3, 4 and unlimited on the paper, city and Grubhub sets: what each
+  seat limit costs in distance, each user's wait, ride, detour and the load, every seat-aware solver.
 - ``bench spotnet``: the learned ``spotnet`` (shipped model), ``insertion`` and the pre-trained
   ``dqn`` on held-out city instances and transfer sets, against the proven optimum (in process,
   no db: :mod:`lavp_bench.experiments.spotnet`).
@@ -110,6 +112,14 @@ def add_parser(sub) -> None:
                    help="OR-Tools seconds for N beyond the DP, grid and continuous sides (default 10)")
     c.set_defaults(func=main_city)
 
+    st = kinds.add_parser("seats", help="capacity 1, 2, 3, 4 and unlimited: what seats cost, per-user detour",
+                          description="every seat-aware solver on the paper, city and Grubhub sets with capacity "
+                                      "1, 2, 3, 4 and unlimited; writes seats.md, seats.csv, seats_detour.png, runs.csv.")
+    _sweep_args(st, "seats", workers=2)
+    st.add_argument("--quick", action="store_true",
+                    help="a few minutes: city N 5,10 (corner-cutting maps), Grubhub N 3,5, OR-Tools 1 s")
+    st.set_defaults(func=main_seats)
+
     n = kinds.add_parser("spotnet", help="learned solvers on held-out and transfer sets, against the optimum",
                          description="spotnet (shipped model), insertion and dqn:model=results/dqn/model.pt on 200/200/100 "
                                      "held-out city instances (N=3/5/10) and transfer sets (N=7, 12; Berlin windows); "
@@ -198,6 +208,18 @@ def main_city(args) -> int:
     result = run_city_gap(args.out, args.paths or [DEFAULT_CITY], db=args.db, ortools_time=args.ortools_time,
                           workers=args.workers, progress=not args.no_progress,
                           command=_command(args, "city"))
+    return _report(result, args.out)
+
+
+def main_seats(args) -> int:
+    from dataclasses import replace
+
+    from lavp_bench.experiments.seats import SEATS_FULL, SEATS_QUICK, run_seats
+
+    cfg = SEATS_QUICK if args.quick else SEATS_FULL
+    if args.workers is not None:
+        cfg = replace(cfg, workers=args.workers)
+    result = run_seats(args.out, cfg, db=args.db, progress=not args.no_progress, command=_command(args, "seats"))
     return _report(result, args.out)
 
 

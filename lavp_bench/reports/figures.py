@@ -140,6 +140,30 @@ def gap_time_figure(rows, *, kind: str = "grid", styles: dict | None = None, tit
     return fig
 
 
+def detour_figure(rows, *, kind: str = "grid", styles: dict | None = None, title: str | None = None):
+    """One point per ok run: its distance against its worst user detour (ride / own shortest path)."""
+    df = _frame(rows)
+    df = df[(df["status"] == "ok") & (df["distance_kind"].fillna("grid") == kind) & df["detour_max"].notna()]
+    if df.empty:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.2, 4.2))
+    labels = label_order(df["label"].unique())
+    for label in labels:
+        d = df[df["label"] == label]
+        st = style_for(styles, label)
+        ax.scatter(d["distance"], d["detour_max"], s=22, marker=st["marker"], facecolors="none",
+                   edgecolors=st["color"], linewidths=1.1, alpha=0.85, label=f"{label} ({len(d)} runs)")
+    ax.axhline(1.0, color="#999999", lw=0.8, ls=":")
+    ax.set_xlabel("checked distance of the route")
+    ax.set_ylabel("worst user detour (ride / own shortest path)")
+    ax.set_title(title or f"Distance vs worst detour, one marker per run ({DISTANCE_KIND_NOTE.get(kind, kind)})",
+                 fontsize=9)
+    ax.grid(alpha=0.3)
+    legend_outside(ax, len(labels))
+    return fig
+
+
 def trace_points(trace: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
     """``(t, incumbent, bound or None)`` of a ``stats["trace"]`` list of ``[t, value]`` or
     ``[t, incumbent, bound]`` (None entries allowed); None when it has no usable point."""

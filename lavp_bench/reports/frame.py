@@ -26,9 +26,9 @@ from lavp_bench.reports.stats import fmt, fmt_s
 from lavp_bench.reports.style import label_order
 from lavp_bench.reports.tables import row_label, solver_label
 
-_INTS = ("n_users", "seed")
+_INTS = ("n_users", "seed", "load_max")
 _FLOATS = ("distance", "claimed_distance", "optimum", "gap_pct", "gap_bound_pct", "bound", "prep_s", "solve_s", "wall_s",
-           "wait_mean", "wait_max", "ride_mean", "ride_max")
+           "wait_mean", "wait_max", "ride_mean", "ride_max", "detour_mean", "detour_max")
 _BOOLS = ("proven_optimal", "is_reference")
 _JSON = ("stats", "versions")
 #: Columns of :func:`read_runs`, before the ``stats.*`` ones.
@@ -202,6 +202,29 @@ def summary_frame(df, by: Sequence[str] = ("kind", "label", "n_users")):
     out["mean wall s"] = g["wall_s"].agg(lambda s: _fmean(s.fillna(0.0)))
     out["note"] = g[["status", "message"]].apply(_first_message)
     out["gap vs"] = out["gap vs"].fillna("")
+    return out.reset_index().rename(columns={"label": "solver", "n_users": "N"})
+
+
+#: The per-user summary's columns (markdown and HTML): what each solver's distance costs its users.
+USER_COLUMNS = ("solver", "N", "ok", "mean distance", "mean wait", "max wait", "mean ride", "max ride", "mean detour",
+                "max detour", "max load")
+
+
+def users_frame(df, by: Sequence[str] = ("kind", "label", "n_users")):
+    """Per-user experience beside distance, over ok runs grouped ``by``: mean distance, mean of the runs'
+    mean wait / ride / detour ratio, the largest wait / ride / detour of any run and the most users
+    ever on board at once (a capacity shows here as its bound). Columns: :data:`USER_COLUMNS`."""
+    pd = _pd()
+    df = df.assign(kind=_kind(df))
+    ok = df[df["status"] == "ok"]
+    keys = list(by)
+    g = ok.groupby(keys, observed=True, dropna=False, sort=True)
+    out = pd.DataFrame({
+        "ok": g.size(), "mean distance": g["distance"].agg(_fmean),
+        "mean wait": g["wait_mean"].agg(_fmean), "max wait": g["wait_max"].max(),
+        "mean ride": g["ride_mean"].agg(_fmean), "max ride": g["ride_max"].max(),
+        "mean detour": g["detour_mean"].agg(_fmean), "max detour": g["detour_max"].max(),
+        "max load": g["load_max"].max()})
     return out.reset_index().rename(columns={"label": "solver", "n_users": "N"})
 
 

@@ -13,8 +13,15 @@ from pathlib import Path
 from typing import Any
 
 from lavp_bench.harness.record import Rows
-from lavp_bench.reports.figures import anytime_figure, gap_time_figure, performance_profile_figure
-from lavp_bench.reports.frame import SUMMARY_COLUMNS, per_instance_frame, runs_frame, summary_frame, table2_frame
+from lavp_bench.reports.figures import anytime_figure, detour_figure, gap_time_figure, performance_profile_figure
+from lavp_bench.reports.frame import (
+    SUMMARY_COLUMNS,
+    per_instance_frame,
+    runs_frame,
+    summary_frame,
+    table2_frame,
+    users_frame,
+)
 from lavp_bench.reports.headers import commit_label
 from lavp_bench.reports.plots import FIG7_ERROR_BARS, distance_vs_users_figure
 from lavp_bench.reports.style import solver_styles, svg_text
@@ -121,7 +128,7 @@ def html_report(rows: Rows, *, title: str = "lavp-bench report", source: str | N
     if styles:
         parts.append("<p>" + " ".join(f'<span class="swatch" style="background:{s["color"]}"></span>{html.escape(k)}'
                                       for k, s in styles.items()) + "</p>")
-    nav = ["summary", "table2", "instances", "failures", "figures"]
+    nav = ["summary", "users", "table2", "instances", "failures", "figures"]
     parts.append("<nav>" + " · ".join(f'<a href="#{a}">{a}</a>' for a in nav) + "</nav>")
     if not len(df):
         parts.append("<p>The db holds no runs.</p>")
@@ -131,6 +138,15 @@ def html_report(rows: Rows, *, title: str = "lavp-bench report", source: str | N
         for kind in kinds:
             parts.append(_frame_table(summ[summ["kind"] == kind][list(SUMMARY_COLUMNS)], f"tbl-summary-{kind}",
                                       DISTANCE_KIND_NOTE.get(kind, kind), {"mean gap %": 2, "max gap %": 2}))
+        parts.append('<h2 id="users">What distance costs users: wait, ride, detour, load</h2>')
+        users = users_frame(df)
+        for kind in kinds:
+            parts.append(_frame_table(users[users["kind"] == kind].drop(columns="kind"), f"tbl-users-{kind}",
+                                      "over ok runs; wait: distance before pick-up, ride: pick-up to drop-off, "
+                                      "detour: ride / the user's own shortest path (1 = straight there), load: "
+                                      f"users on board at once; {DISTANCE_KIND_NOTE.get(kind, kind)}",
+                                      {"mean wait": 2, "max wait": 2, "mean ride": 2, "max ride": 2,
+                                       "mean detour": 3, "max detour": 3, "max load": 0}))
         parts.append('<h2 id="table2">Table II shape: per instance, each solver\'s mean distance and time</h2>')
         for kind in kinds:
             parts.append(_frame_table(table2_frame(df, kind), f"tbl-table2-{kind}",
@@ -161,6 +177,8 @@ def html_report(rows: Rows, *, title: str = "lavp-bench report", source: str | N
                                  "Performance profile on solver time (prep + solve), the same construction."))
             parts.append(_figure(f"fig-gap-time-{kind}", gap_time_figure(df, kind=kind, styles=styles),
                                  "Gap vs time: one marker per ok run."))
+            parts.append(_figure(f"fig-detour-{kind}", detour_figure(df, kind=kind, styles=styles),
+                                 "Distance vs worst detour: one marker per ok run; the dotted line is no detour."))
         parts.append(_figure("fig-anytime", anytime_figure(df, styles=styles),
                              "Anytime curves from the runs' recorded traces (stats.trace): the best value found so "
                              "far as a gap to the instance's reference, bounds dashed."))

@@ -8,7 +8,14 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from lavp_bench.reports.frame import SUMMARY_COLUMNS, runs_frame, summary_frame, table2_frame
+from lavp_bench.reports.frame import (
+    SUMMARY_COLUMNS,
+    USER_COLUMNS,
+    runs_frame,
+    summary_frame,
+    table2_frame,
+    users_frame,
+)
 from lavp_bench.reports.stats import fmt, fmt_time
 from lavp_bench.reports.tables import DISTANCE_KIND_NOTE, markdown_table, solver_label
 
@@ -52,6 +59,26 @@ def summary_by_solver(rows: Sequence[Mapping[str, Any]]) -> str:
         for kind in sorted(summ["kind"].unique()))
 
 
+#: Decimals of the per-user table's number columns.
+USER_DIGITS = {"mean distance": 3, "mean wait": 2, "max wait": 2, "mean ride": 2, "max ride": 2, "mean detour": 3,
+               "max detour": 3}
+
+
+def users_by_solver(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Per distance kind, solver and N: each user's wait, ride, detour and the load, beside the distance
+    (:data:`~lavp_bench.reports.frame.USER_COLUMNS`)."""
+    df = runs_frame(rows)
+    if not len(df) or not (df["status"] == "ok").any():
+        return ""
+    summ = users_frame(df)
+    return "\n\n".join(
+        f"### What distance costs users ({DISTANCE_KIND_NOTE.get(kind, kind)})\n\n"
+        "wait: distance before pick-up; ride: pick-up to drop-off; detour: ride / the user's own shortest "
+        "path (1 = straight there); load: users on board at once.\n\n"
+        + markdown_table(USER_COLUMNS, frame_rows(summ[summ["kind"] == kind], USER_COLUMNS, USER_DIGITS))
+        for kind in sorted(summ["kind"].unique()))
+
+
 def per_instance_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """Table II's shape: one line per instance, each solver's mean distance and time, plus the optimum;
     one table per distance kind, since each kind has its own optimum."""
@@ -85,7 +112,7 @@ def markdown_report(rows: Sequence[Mapping[str, Any]], *, title: str = "lavp-ben
     parts = [f"# {title}", f"{len(rows)} runs on {n_inst} instances. Distances are the route check's, never a "
              "solver's claim. Gaps are `100 * (d - d*) / d*` against the reference named in `gap vs` "
              "(`proven` optimum, `best-known` value, or a lower `bound`).", summary_by_solver(rows),
-             per_instance_table(rows)]
+             users_by_solver(rows), per_instance_table(rows)]
     alarms = [r for r in rows if r.get("optimum_kind") == "proven" and (r.get("gap_pct") or 0.0) < -1e-7]
     if alarms:
         parts.append("### ALARM: distances below a proven optimum (a model or route-check bug)\n\n" + markdown_table(
