@@ -104,8 +104,9 @@ class Seats(Experiment):
         c = self.cfg
         every = [i for triples in instances.values() for i, _, _ in triples]
         paper = [i for i, _, _ in instances.get("paper", [])]
+        grids = [i for i in every if i.is_grid]
         plan = [("exact:method=dp", every), ("insertion", every), (f"ortools:time_limit={c.ortools_time:g}", every),
-                ("vroom", every), (c.dlaco, every), (c.random, paper)]
+                ("vroom", every), (c.dlaco, every), ("spotnet", grids), (c.random, paper)]
         return [(s, i) for s, i in plan if i]
 
     def reports(self, done: Finished) -> dict[str, Path]:
@@ -185,8 +186,9 @@ def seats_reports(done: Finished, command: str, cfg: SeatsConfig) -> dict[str, P
             f"with capacity {', '.join(map(_cap, cfg.capacities))}; `% over unlimited optimum` compares each run with "
             "the exact DP's proven optimum of the same map and users without a capacity. Detour = the user's ride over "
             "their own shortest pick-up -> drop-off path (1 = straight there); load = users on board at once. Solvers "
-            "without seat support (`spotnet`, `dqn`, `ompl`, `visibility`) are `skipped` on capacity instances and are "
-            "not planned here; `random` runs on the 20x20 paper maps only (its walks do not finish on 256x256 maps). "
+            "without seat support (`dqn`, `ompl`, `visibility`) are `skipped` on capacity instances and are not planned "
+            "here; `spotnet` (grid instances) is the shipped model, trained without seats, with its pick-ups masked "
+            "while full, so its rows show what the mask costs a model that never saw it; `random` runs on the 20x20 paper maps only (its walks do not finish on 256x256 maps). "
             "Every distance is the route check's, which replays each walk with its explicit stops and rejects any step "
             "over the capacity.",
             f"**Invalid runs: {len(invalid)}**" + ("" if not invalid else ": " + "; ".join(

@@ -101,14 +101,18 @@ def node_features(batch: Batch) -> torch.Tensor:
     ], dim=-1)
 
 
-def legal_mask(visited: torch.Tensor, n_users: int) -> torch.Tensor:
+def legal_mask(visited: torch.Tensor, n_users: int, onboard: torch.Tensor | None = None,
+               capacity: int | None = None) -> torch.Tensor:
     """Bool (..., n): spots that may come next given ``visited`` (..., n) bool (IS counts as visited).
 
-    A pick-up not yet visited; a drop-off not yet visited whose pick-up was; CP once all others were.
+    A pick-up not yet visited (with ``capacity``: only while ``onboard`` (...) is below it, the seats
+    mask); a drop-off not yet visited whose pick-up was; CP once all others were.
     """
     N = n_users
     legal = ~visited.clone()
     legal[..., 0] = False
+    if capacity is not None and onboard is not None:
+        legal[..., 1:N + 1] &= (onboard < capacity)[..., None]
     legal[..., N + 1:2 * N + 1] &= visited[..., 1:N + 1]
     legal[..., -1] = visited[..., :-1].all(dim=-1) & ~visited[..., -1]
     return legal
@@ -156,12 +160,15 @@ class SpotNet(nn.Module):
             h = layer(h, batch.dist)
         return self.norm(h)
 
-    def rollout(self, batch: Batch, rollouts: int, *, greedy: bool | int,
-                generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def rollout(self, batch: Batch, rollouts: int, *, greedy: bool | int, generator: torch.Generator | None = None,
+                capacity: int | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``rollouts`` routes per instance; roll-out ``r`` starts at pick-up ``1 + r % N`` (POMO's
         multiple starts), then samples the policy, or takes its arg-max: every roll-out with
         ``greedy=True``, none with ``False``, the first ``greedy`` ones with an int (one encoder pass
         and one decoding loop for greedy and sampled roll-outs together).
+
+        ``capacity`` (seats) masks the pick-ups while that many users are on board (the model is
+        trained without it; the mask only narrows its choices).
 
         Returns ``seq`` (B, R, 2N+2) spot indices (IS first, CP last), ``cost`` (B, R) in units of
         ``batch.scale``, and ``logp`` (B, R), the log-probability of the decisions after the start.
@@ -185,7 +192,7 @@ class SpotNet(nn.Module):
         cost = torch.zeros(B, R)
         onboard = torch.zeros(B, R)
         for step in range(2 * N + 1):
-            legal = legal_mask(visited, N)
+            legal = legal_mask(visited, N, onboard, capacity)
             if step == 0 and N > 0:
                 nxt = (1 + torch.arange(R) % N).expand(B, R)
             elif step == 2 * N:

@@ -33,7 +33,7 @@ from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
 
-from ..exact import walk_for_sequence
+from ..exact import stops_for_sequence, walk_for_sequence
 from .model import SpotNet, augment, make_batch
 from .train import load_model
 
@@ -49,14 +49,15 @@ def _cached_model(path: str, mtime_ns: int) -> tuple[SpotNet, dict[str, Any]]:
 
 
 def best_sequence(model: SpotNet, dist: np.ndarray, coords: np.ndarray, n_users: int, *, augmentations: int = 8,
-                  samples: int = 0, seed: int = 0) -> tuple[list[int] | None, int]:
+                  samples: int = 0, seed: int = 0, capacity: int | None = None) -> tuple[list[int] | None, int]:
     """The cheapest of the model's roll-outs on one instance (see the module docstring) and how
-    many roll-outs were made; ``None`` if the network's output was not finite."""
+    many roll-outs were made; ``None`` if the network's output was not finite. ``capacity``: seats
+    (pick-ups masked while full)."""
     batch = augment(make_batch(dist[None], coords[None], n_users), augmentations)
     starts = max(n_users, 1)
     with torch.inference_mode():  # the first `starts` roll-outs of each symmetry greedy, the rest sampled
         gen = torch.Generator().manual_seed(seed)
-        seq, cost, logp = model.rollout(batch, starts * (1 + samples), greedy=starts, generator=gen)
+        seq, cost, logp = model.rollout(batch, starts * (1 + samples), greedy=starts, generator=gen, capacity=capacity)
     if not bool(torch.isfinite(logp).all()):
         return None, 0
     seqs, costs = seq.reshape(-1, seq.shape[-1]), cost.reshape(-1)
@@ -88,6 +89,7 @@ class SpotNetSolver(Solver):
                    "N starts x 8 symmetries x (1 greedy + 4 sampled) roll-outs")
     deterministic = False  # the sampled roll-outs follow the seed (samples=0: the same route for every seed)
     needs_grid = True
+    seats = True  # pick-ups masked while full (the shipped model was trained without seats)
     Options = SpotNetOptions
     warmup = "augment=1,samples=0"
 
@@ -109,7 +111,7 @@ class SpotNetSolver(Solver):
                 return SolverOutput(None, "incomplete", "a spot is unreachable from another", prep_s=t1 - t0, stats=stats)
             coords = np.array(instance.spots, dtype=np.float64)
             seq, rollouts = best_sequence(model, layer.dist, coords, n, augmentations=opts.augment,
-                                          samples=opts.samples, seed=seed)
+                                          samples=opts.samples, seed=seed, capacity=instance.capacity)
             t2 = time.perf_counter()
         finally:
             torch.set_num_threads(threads)
@@ -120,4 +122,5 @@ class SpotNetSolver(Solver):
         cost = sequence_cost(layer.dist, seq)
         walk, distance, _ = walk_for_sequence(instance, layer, seq, cost)
         stats["sequence"] = seq
-        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats)
+        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats,
+                            stops=stops_for_sequence(instance, layer, seq))
