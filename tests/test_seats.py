@@ -301,3 +301,13 @@ def test_bench_seats_on_grubhub(tmp_path):
     text = (tmp_path / "seats.md").read_text()
     assert "Invalid runs: 0" in text and "Exact DP under a capacity" in text
     assert {"seats.md", "seats.csv", "runs.csv"} <= set(result.written)
+    from lavp_bench.harness.store import ResultStore
+    from lavp_bench.reports.html import html_report
+    from lavp_bench.reports.markdown import markdown_report
+
+    with ResultStore(tmp_path / "seats.db", create=False) as store:
+        stored = store.rows()
+    assert all(r["load_max"] is not None and r["detour_max"] >= 1 - 1e-9 for r in stored)
+    page = html_report(stored)
+    assert 'id="tbl-users-matrix"' in page and 'id="fig-detour-matrix"' in page
+    assert "What distance costs users" in markdown_report(stored)
