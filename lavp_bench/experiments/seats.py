@@ -135,7 +135,7 @@ def seats_reports(done: Finished, command: str, cfg: SeatsConfig) -> dict[str, P
         s, b, k = where[(r["instance_hash"], r["instance"])]
         if r["solver"] == "exact" and r["status"] == "ok" and r.get("proven_optimal"):
             exact_s[(b.name, k)] = r.get("solve_s") or 0.0  # the DP itself; the path layer is the same
-            if k is None:
+            if k is None and r["distance"] is not None:
                 free_opt[b.name] = r["distance"]
     groups: dict[tuple[str, int | None, str], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
@@ -224,12 +224,13 @@ def paper_cases_table(rows: Sequence[Mapping[str, Any]], where: Mapping[tuple[st
         free = best.get((name, None))
         line = [name]
         for k in capacities:
-            r = best.get((name, k))
-            if r is None:
+            run = best.get((name, k))
+            if run is None:
                 line.append("")
                 continue
-            over = "" if free is None or k is None else f" (+{100 * (r['distance'] - free['distance']) / free['distance']:.1f} %)"
-            line.append(f"{fmt(r['distance'], 1)}{over} / {fmt(r.get('detour_max'), 2)}")
+            over = "" if free is None or k is None else \
+                f" (+{100 * (run['distance'] - free['distance']) / free['distance']:.1f} %)"
+            line.append(f"{fmt(run['distance'], 1)}{over} / {fmt(run.get('detour_max'), 2)}")
         table.append(line)
     return ("Each cell: proven optimal distance (its cost over the unlimited optimum) / the worst user detour of "
             "that optimal route.\n\n" + markdown_table(["instance", *(f"capacity {_cap(k)}" for k in capacities)], table))
