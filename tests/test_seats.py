@@ -282,6 +282,15 @@ def test_env_boards_only_with_a_free_seat_and_its_stops_pass_the_route_check():
         env.reset(options={"instance": inst.with_capacity(None)})
 
 
+def test_vector_env_refuses_seats():
+    from lavp_bench.rl.env import InstanceTable
+
+    inst = make_grid(["...."], [0, 0], [0, 3], [([0, 1], [0, 2])])
+    assert len(InstanceTable([inst])) == 1
+    with pytest.raises(ValueError, match="no seats yet"):
+        InstanceTable([inst.with_capacity(1)])
+
+
 # ----------------------------------------------------------------------------------- bench seats
 
 
