@@ -184,7 +184,8 @@ def seats_reports(done: Finished, command: str, cfg: SeatsConfig) -> dict[str, P
     text = [bench_header("Seats: what a capacity costs in distance, and what distance costs users", command, done.meta),
             "Machine: a loaded shared 2-core VM (times are noisy; distances and detours are not). Every instance runs "
             f"with capacity {', '.join(map(_cap, cfg.capacities))}; `% over unlimited optimum` compares each run with "
-            "the exact DP's proven optimum of the same map and users without a capacity. Detour = the user's ride over "
+            "the exact DP's proven optimum of the same map and users without a capacity (averaged over the instances "
+            "that have one: N <= 15; `mean distance` covers every ok run). Detour = the user's ride over "
             "their own shortest pick-up -> drop-off path (1 = straight there); load = users on board at once. Solvers "
             "without seat support (`dqn`, `ompl`, `visibility`) are `skipped` on capacity instances and are not planned "
             "here; `spotnet` (grid instances) is the shipped model, trained without seats, with its pick-ups masked "
