@@ -39,6 +39,7 @@ from lavp_bench.harness.record import (
     RunRecord,
     decode_json,
     encode_json,
+    user_columns,
 )
 from lavp_bench.model.errors import StoreError
 from lavp_bench.model.instance import Instance, parse_instance
@@ -458,6 +459,7 @@ def add_reference_columns(rows: list[RunRecord], *, best_known: Mapping[str, flo
         bks = best_known.get(r["instance_hash"]) if r.get("distance_kind") != "continuous" else None
         r["bks"] = bks
         r["bks_gap_pct"] = gap_pct(r["distance"], bks) if r["status"] == "ok" else None
+        r.update(user_columns(r))  # type: ignore[typeddict-item]
     return rows
 
 

@@ -16,6 +16,7 @@ Two kinds of instance share the format:
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -39,8 +40,8 @@ MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
 #: Longest instance name (names become file names: 255 bytes on most file systems).
 MAX_NAME_CHARS = 200
-_KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "start", "car_park", "users", "meta",
-         "best_known"}
+_KEYS = {"format", "name", "grid", "costs", "semantics", "corner_cutting", "capacity", "start", "car_park", "users",
+         "meta", "best_known"}
 #: Route semantics of cost-matrix instances; files without ``semantics`` are ``"closure"``.
 SEMANTICS = ("closure", "classic")
 DEFAULT_SEMANTICS = "closure"
@@ -92,6 +93,8 @@ class Instance:
     source: str | None = None  # file it was loaded from, if any
     semantics: str = DEFAULT_SEMANTICS  # cost-matrix instances only: "closure" or "classic"
     best_known: BestKnown | None = None  # a published best-known solution, if any (not in the content hash)
+    #: Seats (DESIGN section 1): at most this many users on board, served by explicit stops; None: unlimited.
+    capacity: int | None = None
 
     @property
     def n_users(self) -> int:
@@ -147,6 +150,8 @@ class Instance:
         else:
             d["costs"] = np.asarray(self.costs).tolist()
             d["semantics"] = self.semantics
+        if self.capacity is not None:
+            d["capacity"] = self.capacity
         d["start"] = _jsonable(self.start)
         d["car_park"] = _jsonable(self.car_park)
         d["users"] = [{"pickup": _jsonable(u.pickup), "dropoff": _jsonable(u.dropoff)} for u in self.users]
@@ -167,9 +172,9 @@ class Instance:
         costs, semantics and spots. Name, meta and a best-known solution are left out: they do not
         change the problem.
         ``semantics`` enters only when it is ``"classic"``, so closure instances keep the hashes
-        they had before the field existed."""
+        they had before the field existed; ``capacity`` enters only when set, for the same reason."""
         d = self.to_dict()
-        keys = ("format", "grid", "costs", "corner_cutting", "start", "car_park", "users")
+        keys = ("format", "grid", "costs", "corner_cutting", "capacity", "start", "car_park", "users")
         canonical = {k: d[k] for k in keys if k in d}
         if self.classic:
             canonical["semantics"] = "classic"
@@ -180,9 +185,17 @@ class Instance:
         best-known solution is dropped (it solved another problem)."""
         inst = Instance(name or self.name, self.start, self.car_park, tuple(users), self.blocked,
                         self.corner_cutting, self.costs, dict(self.meta if meta is None else meta), None,
-                        self.semantics)
+                        self.semantics, None, self.capacity)
         validate(inst)
         return inst
+
+    def with_capacity(self, capacity: int | None, *, name: str | None = None) -> Instance:
+        """A copy with ``capacity`` seats (None: unlimited), optionally renamed; same map and users. A
+        best-known solution is kept only when the capacity is unchanged (it solved another problem)."""
+        _check_capacity(capacity, lambda fld, reason: InstanceError(reason, source=self.source, field=fld))
+        return dataclasses.replace(self, name=name or self.name, meta=dict(self.meta), source=None,
+                                   capacity=capacity,
+                                   best_known=self.best_known if capacity == self.capacity else None)
 
 
 def _short(value: Any, limit: int = 60) -> str:
@@ -308,8 +321,10 @@ def parse_instance(data: Any, *, source: str | None = None) -> Instance:
             raise fail(f"users[{n}]", "must be an object with exactly 'pickup' and 'dropoff'")
         users.append(User(parse_spot(u["pickup"], f"users[{n}].pickup"), parse_spot(u["dropoff"], f"users[{n}].dropoff")))
     best_known = _parse_best_known(data["best_known"], parse_spot, fail) if "best_known" in data else None
+    capacity = data.get("capacity")
+    _check_capacity(capacity, fail)
     inst = Instance(name, start, car_park, tuple(users), blocked, corner_cutting, costs, meta, source, semantics,
-                    best_known)
+                    best_known, capacity)
     validate(inst)
     return inst
 
@@ -327,6 +342,12 @@ def _parse_best_known(value: Any, parse_spot, fail) -> BestKnown:
         raise fail("best_known.source", f"must be a string, got {_short(src)}")
     spots = tuple(parse_spot(v, f"best_known.tour[{i}]") for i, v in enumerate(tour))
     return BestKnown(float(cost), spots, src)
+
+
+def _check_capacity(capacity: Any, fail) -> None:
+    """``capacity`` is absent (None) or an integer >= 1 (a bool is no integer here)."""
+    if capacity is not None and (isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1):
+        raise fail("capacity", f"must be an integer >= 1 (seats), got {_short(capacity)}")
 
 
 def _check_values(value: Any, where: str, depth: int, fail) -> None:
