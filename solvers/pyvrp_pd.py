@@ -31,7 +31,7 @@ from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
-from solvers.exact import walk_for_sequence
+from solvers.exact import stops_for_sequence, walk_for_sequence
 
 __all__ = ["PyVRPSolver", "PyVRPOptions", "pyvrp_sequence", "integer_scale"]
 
@@ -83,9 +83,10 @@ def integer_scale(dist: np.ndarray, scale: int) -> tuple[np.ndarray, int]:
 
 
 def pyvrp_sequence(dist: np.ndarray, n: int, opts: PyVRPOptions, limit: float | None,
-                   seed: int) -> tuple[list[int], dict[str, Any]]:
+                   seed: int, capacity: int | None = None) -> tuple[list[int], dict[str, Any]]:
     """PyVRP on a ``(2N+2, 2N+2)`` spot matrix (``N >= 1``), ``limit`` seconds at most (None: the
-    options' own stopping criteria). Returns the spot sequence IS .. CP and ``stats`` (``objective``:
+    options' own stopping criteria); with ``capacity`` each shipment takes one of the vehicle's
+    ``capacity`` seats. Returns the spot sequence IS .. CP and ``stats`` (``objective``:
     PyVRP's integer cost / scale, ``scale``, ``iterations``, ``trace``)."""
     import pyvrp
     from pyvrp.stop import MaxIterations, MaxRuntime, MultipleCriteria
@@ -94,9 +95,10 @@ def pyvrp_sequence(dist: np.ndarray, n: int, opts: PyVRPOptions, limit: float | 
     m = pyvrp.Model()
     locs = [m.add_location(0, 0) for _ in range(2 * n + 2)]  # no coordinates: the edges are explicit
     start, end = m.add_depot(locs[0], name="IS"), m.add_depot(locs[-1], name="CP")
-    m.add_vehicle_type(1, start_depot=start, end_depot=end)
+    seats = {} if capacity is None else {"capacity": [capacity]}
+    m.add_vehicle_type(1, start_depot=start, end_depot=end, **seats)
     for u in range(n):
-        m.add_shipment(locs[1 + u], locs[1 + n + u], name=f"user {u + 1}")
+        m.add_shipment(locs[1 + u], locs[1 + n + u], amount=[] if capacity is None else [1], name=f"user {u + 1}")
     # the explicit edges, all at once: Model.add_edge per arc costs a Python call for each of (2N+2)^2 arcs
     data = m.data().replace(distance_matrices=[scaled], duration_matrices=[np.zeros_like(scaled)])
     stops = [MaxRuntime(limit)] if limit is not None else []
@@ -134,6 +136,7 @@ class PyVRPSolver(Solver):
     description = "PyVRP 0.14 iterated local search (shipments, one vehicle IS -> CP) on the exact spot matrix"
     deterministic = False  # seeded; bit-reproducible under a max_iterations budget only
     needs_grid = False
+    seats = True  # shipment amount 1, vehicle capacity K
     reference = False
     Options = PyVRPOptions
     # nothing is compiled, but PyVRP itself is imported on the first solve (inside the timed search):
@@ -158,7 +161,7 @@ class PyVRPSolver(Solver):
             seq = [0, 1]
         else:
             try:
-                seq, found = pyvrp_sequence(layer.dist, n, o, limit, seed)
+                seq, found = pyvrp_sequence(layer.dist, n, o, limit, seed, instance.capacity)
             except ValueError as e:
                 return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1,
                                     stats=stats)
@@ -170,4 +173,5 @@ class PyVRPSolver(Solver):
         cost = sequence_cost(layer.dist, seq)
         stats["sequence"] = seq
         walk, distance, _ = walk_for_sequence(instance, layer, seq, cost)
-        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats)
+        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats,
+                            stops=stops_for_sequence(instance, layer, seq))
