@@ -5,7 +5,6 @@ no traceback)."""
 from __future__ import annotations
 
 import csv
-import json
 import signal
 import sqlite3
 import subprocess
@@ -20,6 +19,7 @@ from helpers import REPO, grid_doc, run_cli, write_json
 from lavp_bench.model import solver as solver_mod
 from lavp_bench.model.instance import load_instance
 from lavp_bench.model.route import check_route
+from lavp_bench.model.walks import decode_walk
 
 SCRIPT = Path(sys.executable).parent / "lavp-bench"
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -53,7 +53,7 @@ def test_generate_run_report_show_in_process(tmp_path, capsys):
     assert len(rows) == 8
     for r in rows:
         assert r["status"] == "ok" and r["params"] == "walks=5"
-        assert r["distance"] == pytest.approx(check_route(insts[r["instance"]], json.loads(r["walk"])).distance)
+        assert r["distance"] == pytest.approx(check_route(insts[r["instance"]], decode_walk(r["walk"])).distance)
     rc, out, _ = cli(capsys, "run", inst_dir, "--solver", "random:walks=5", "--seeds", "2", "--db", db,
                      "--workers", "0", "--no-progress")
     assert rc == 0 and out.strip() == f"8 runs planned, 8 already in {db}, ran 0: nothing new"
@@ -215,7 +215,7 @@ def test_interrupted_sweep_keeps_rows_and_resumes(tmp_path):
     assert 2 <= len(first) < 12 and all(r["status"] == "ok" for r in first)
     insts = {i.name: i for i in map(load_instance, (REPO / "instances" / "paper" / "fig5").glob("*.json"))}
     for r in first:
-        assert r["distance"] == pytest.approx(check_route(insts[r["instance"]], json.loads(r["walk"])).distance)
+        assert r["distance"] == pytest.approx(check_route(insts[r["instance"]], decode_walk(r["walk"])).distance)
 
     again = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr

@@ -28,10 +28,15 @@ def add_parser(sub) -> None:
     p.set_defaults(func=main)
 
 
-def _walk(row: Any, db: str) -> list:
-    """The stored walk of ``row`` (decoded by the store): a list of ``[x, y]`` cells, else one error
-    naming the db and run (JSON nested too deep comes back as its text)."""
-    walk = row["walk"]
+#: The longest walk ``show`` draws (cells); a longer one is one error, read no further than its header.
+MAX_SHOW_CELLS = 1_000_000
+
+
+def _walk(row: Any, db: str, store: ResultStore) -> list:
+    """The stored walk of ``row`` (decoded by the store; only this run's, at most
+    :data:`MAX_SHOW_CELLS` cells): a list of ``[x, y]`` cells, else one error naming the db and run
+    (JSON nested too deep comes back as its text)."""
+    walk = store.walk(row["run_key"], max_cells=MAX_SHOW_CELLS, reader="cells show draws")
     if not (isinstance(walk, list) and all(isinstance(c, list) and len(c) == 2 and all(
             isinstance(v, int) and not isinstance(v, bool) for v in c) for c in walk)):
         raise LavpError(f"{printable(db)}: the walk of run {printable(row['run_key'], limit=80)} is damaged "
@@ -50,19 +55,24 @@ def main(args) -> int:
     routes, orders = {}, {}
     if args.db:
         with ResultStore(args.db, create=False) as store:
-            rows = [r for r in store.rows(with_walk=True) if r["instance_hash"] == inst.content_hash
-                    and r["status"] == "ok" and (args.seed is None or r["seed"] == args.seed)]
-        wanted = args.solver or sorted({solver_label(r) for r in rows})
-        for name in wanted:
-            mine = [r for r in rows if name in (r["solver"], solver_label(r))]
-            if not mine:
-                raise LavpError(f"{args.db}: no ok run of {name!r} on {inst.name}")
-            best = min(mine, key=lambda r: (r["distance"], r["seed"]))
-            how = f"seed {best['seed']}" if args.seed is not None or len(mine) == 1 else \
-                f"seed {best['seed']}, shortest of {len(mine)} ok runs"
-            label = f"{solver_label(best)} ({best['distance']:.3f}, {how})"
-            routes[label] = _walk(best, args.db)
-            orders[label] = best.get("order") or ""
-            print(f"{solver_label(best)}: drawing {how}, distance {best['distance']:.3f}")
+            _routes(args, inst, store, routes, orders)
     print(f"wrote {draw_instance(inst, args.out, fmt=suffix, routes=routes, orders=orders, dpi=args.dpi)}")
     return 0
+
+
+def _routes(args, inst, store: ResultStore, routes: dict, orders: dict) -> None:
+    """Fill ``routes`` and ``orders`` with each wanted solver's drawn run (only its walk is read)."""
+    rows = [r for r in store.rows() if r["instance_hash"] == inst.content_hash
+            and r["status"] == "ok" and (args.seed is None or r["seed"] == args.seed)]
+    wanted = args.solver or sorted({solver_label(r) for r in rows})
+    for name in wanted:
+        mine = [r for r in rows if name in (r["solver"], solver_label(r))]
+        if not mine:
+            raise LavpError(f"{args.db}: no ok run of {name!r} on {inst.name}")
+        best = min(mine, key=lambda r: (r["distance"], r["seed"]))
+        how = f"seed {best['seed']}" if args.seed is not None or len(mine) == 1 else \
+            f"seed {best['seed']}, shortest of {len(mine)} ok runs"
+        label = f"{solver_label(best)} ({best['distance']:.3f}, {how})"
+        routes[label] = _walk(best, args.db, store)
+        orders[label] = best.get("order") or ""
+        print(f"{solver_label(best)}: drawing {how}, distance {best['distance']:.3f}")

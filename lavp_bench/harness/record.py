@@ -7,7 +7,8 @@ Every column is declared once, here, in report order, with its type and where it
 - ``DERIVED``: computed when rows are read (:data:`DERIVED_COLUMNS`; the reference columns);
 - ``REPORT``: in the per-run CSV and ``check`` baselines (:data:`REPORT_COLUMNS`);
 - ``JSON``: a dict or list, kept as JSON text in the db and the CSV and decoded once, on reading
-  (:func:`decode_json`), so no caller ever sees its text.
+  (:func:`decode_column`), so no caller ever sees its text; the ``walk`` is kept compact
+  (:mod:`lavp_bench.model.walks`; old dbs' JSON walks read the same).
 
 A new column is one line in :class:`RunRecord` (and the code that fills it: ``make_row`` for a stored
 one, :func:`lavp_bench.harness.store.add_reference_columns` for a derived one). Existing dbs lack a
@@ -20,6 +21,8 @@ import json
 import typing
 from collections.abc import Mapping, Sequence
 from typing import Annotated, Any, TypedDict
+
+from lavp_bench.model.walks import decode_walk, encode_walk
 
 STORED, DERIVED, REPORT, JSON = "stored", "derived", "report", "json"
 
@@ -111,3 +114,16 @@ def encode_json(value: Any) -> str:
 def decode_json(text: str | None) -> Any:
     """A JSON column's value from its text; ``ValueError`` if the text is not JSON."""
     return None if text is None or text == "" else json.loads(text)
+
+
+def encode_column(column: str, value: Any) -> str:
+    """A JSON column's stored text: the walk compact where it can be (:func:`lavp_bench.model.walks.encode_walk`;
+    a walk already encoded, as workers send it, as it is), the others JSON."""
+    if column == "walk":
+        return value if isinstance(value, str) else encode_walk(value)
+    return encode_json(value)
+
+
+def decode_column(column: str, text: str | None) -> Any:
+    """A JSON column's value from its stored text (a compact or JSON walk alike); ``ValueError`` if damaged."""
+    return decode_walk(text) if column == "walk" else decode_json(text)

@@ -7,6 +7,7 @@ import json
 import os
 import platform
 import subprocess
+from dataclasses import replace
 from datetime import datetime, timezone
 from functools import lru_cache
 from importlib import metadata
@@ -18,6 +19,7 @@ from lavp_bench.harness.tasks import Outcome, RunTask
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.route import BKS_RTOL, check_route
 from lavp_bench.model.solver import SolverOutput, get_solver_class
+from lavp_bench.model.walks import encode_walk
 
 
 def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
@@ -43,12 +45,15 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
         row["stats"] = {**(row["stats"] or {}), "attempts": outcome.attempts}
     if out.continuous:
         row["distance_kind"] = "continuous"
-    if out.walk is None:
-        return cast(RunRecord, row)
-    row["walk"] = _jsonable(out.walk)
+    walk, check = outcome.walk, outcome.check  # checked where it was made (a worker), see settle
+    if walk is None:
+        if out.walk is None:
+            return cast(RunRecord, row)
+        walk = _jsonable(out.walk)
+        check = _check(inst, out, out.walk) if out.status == "ok" else None
+    row["walk"] = walk  # a list, or the stored text a worker sent (the store keeps it as it is)
     if out.status != "ok":
         return cast(RunRecord, row)
-    check = _check(inst, out, out.walk)
     if not check.valid:
         row.update(status="invalid", message=f"route check failed at step {check.step}: {check.violation}")
         return cast(RunRecord, row)
@@ -64,6 +69,18 @@ def make_row(task: RunTask, outcome: Outcome) -> RunRecord:
     if inst.best_known is not None and check.distance is not None:
         _compare_best_known(row, inst.best_known.cost, check.distance)
     return cast(RunRecord, row)
+
+
+def settle(task: RunTask, outcome: Outcome) -> Outcome:
+    """``outcome`` with its walk route-checked and replaced by its stored text (compact,
+    :func:`lavp_bench.model.walks.encode_walk`): what a worker sends, so the driver's memory is the
+    answer's size, never the walk's cells. :func:`make_row` takes the check from it."""
+    out = outcome.output
+    if out is None or out.walk is None:
+        return outcome
+    check = _check(task.instance, out, out.walk) if out.status == "ok" else None
+    # the output keeps an empty walk (an ok output must have one); the outcome's walk is the real one
+    return replace(outcome, output=replace(out, walk=[]), walk=encode_walk(out.walk), check=check)
 
 
 def _compare_best_known(row: dict[str, Any], bks: float, distance: float) -> None:

@@ -37,12 +37,13 @@ from lavp_bench.harness.record import (
     RUN_COLUMNS,
     SQL_TYPES,
     RunRecord,
-    decode_json,
-    encode_json,
+    decode_column,
+    encode_column,
 )
 from lavp_bench.model.errors import StoreError
 from lavp_bench.model.instance import Instance, parse_instance
 from lavp_bench.model.outputs import atomic_output, printable
+from lavp_bench.model.walks import walk_cells
 
 SCHEMA_VERSION = 1
 APP_ID = "lavp-bench"
@@ -288,7 +289,7 @@ class ResultStore:
 
     def add_run(self, row: RunRecord) -> bool:
         """Insert one run row and commit. Returns False if a row with its ``run_key`` already exists."""
-        values = [_to_sql(row.get(c)) for c in RUN_COLUMNS]
+        values = [_to_sql(c, row.get(c)) for c in RUN_COLUMNS]
         cols = ", ".join(_SQL_NAME.get(c, c) for c in RUN_COLUMNS)
         with self._guard("storing a run"), self.conn:
             cur = self.conn.execute(f"INSERT OR IGNORE INTO runs ({cols}) VALUES ({', '.join('?' * len(values))})", values)
@@ -348,7 +349,7 @@ class ResultStore:
             for c in JSON_COLUMNS:
                 if c in row:
                     try:
-                        row[c] = decode_json(row[c])
+                        row[c] = decode_column(c, row[c])
                     except RecursionError:  # JSON nested past Python's recursion limit: kept as text
                         pass
                     except ValueError:
@@ -357,6 +358,40 @@ class ResultStore:
                                          "damaged") from None
             rows.append(typing.cast(RunRecord, row))
         return add_reference_columns(rows, best_known=self.best_known_costs())
+
+    def walk(self, run_key: str, *, max_cells: int | None = None, reader: str = "cells this reads") -> Any:
+        """The decoded walk of one run (None if it has none), reading only that run's cell; with
+        ``max_cells``, a walk longer than that is a :class:`StoreError` saying how long it is, found
+        from its stored header (a compact walk) or its text's length (an old JSON walk), never by
+        expanding it (``reader`` ends that sentence: who refuses it)."""
+        with self._guard("reading a walk"):
+            found = self.conn.execute("SELECT id, substr(walk, 1, 64), length(walk) FROM runs WHERE run_key = ?",
+                                      (run_key,)).fetchone()
+        if found is None:
+            raise StoreError(f"{self.path}: no run {printable(run_key, limit=80)}")
+        rid, head, size = found
+        if head is None:
+            return None
+        if max_cells is not None:
+            try:
+                n = walk_cells(head)
+            except ValueError:
+                n = None
+            # an old JSON walk: a cell takes at least 6 characters ("[0,0],")
+            too_long = n > max_cells if n is not None else size > 24 * max_cells
+            if too_long:
+                raise StoreError(f"{self.path}: the walk of run {printable(run_key, limit=80)} has "
+                                 f"{f'{n:,} cells' if n is not None else f'{size:,} characters'}, more than the "
+                                 f"{max_cells:,} {reader}")
+        with self._guard("reading a walk"):
+            (text,) = self.conn.execute("SELECT walk FROM runs WHERE id = ?", (rid,)).fetchone()
+        try:
+            return decode_column("walk", text) if isinstance(text, str) else text
+        except RecursionError:
+            return text
+        except ValueError:
+            raise StoreError(f"{self.path}: the walk of run {printable(run_key, limit=80)} is damaged (neither a "
+                             "compact walk nor JSON): the db was edited or damaged") from None
 
     def best_known_costs(self) -> dict[str, float]:
         """``content hash -> cost`` of the stored instances' best-known solutions (the lowest where
@@ -470,9 +505,9 @@ def gap_pct(distance: float | None, optimum: float | None) -> float | None:
     return 100.0 * (distance - optimum) / optimum
 
 
-def _to_sql(v: Any) -> Any:
-    if isinstance(v, (dict, list, tuple)):
-        return encode_json(v)
+def _to_sql(column: str, v: Any) -> Any:
+    if isinstance(v, (dict, list, tuple)):  # the walk compact, the others JSON; text (a worker's walk) as it is
+        return encode_column(column, v)
     if isinstance(v, bool):
         return int(v)
     if isinstance(v, float) and not math.isfinite(v):

@@ -72,6 +72,8 @@ class Outcome:
     attempts: int = 1  # > 1 when the run was retried after its worker died
     host: str | None = None  # the machine that ran it, when not the driver's (Ray)
     versions: dict[str, str] | None = None  # that machine's package versions, likewise
+    walk: str | None = None  # the walk's stored text, when the worker checked it (output.walk is then [])
+    check: Any = None  # that worker's route check of it (status ok only)
 
 
 def plan_runs(instances: Sequence[Instance], specs: Sequence[SolverSpec], seeds: Sequence[int]) -> list[RunTask]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from typing import Any
 
+from lavp_bench.harness.rows import settle
 from lavp_bench.harness.tasks import (
     Outcome,
     RunTask,
@@ -136,7 +137,10 @@ def _worker_main(conn, env: dict[str, str] | None = None, warm: Sequence[str] = 
     """Worker process loop: receive a run, execute it, send the outcome; ``None`` stops it.
 
     A run arrives as ``(instance key, instance or None, spec, seed, time limit, solver ref)``: each
-    instance crosses the pipe once per worker, later runs name it by key.
+    instance crosses the pipe once per worker, later runs name it by key. The walk is route-checked
+    and made compact here (:func:`lavp_bench.harness.rows.settle`), so the driver receives an answer
+    of the answer's size, never the walk's cells; :data:`_SOLVED` first tells the driver the solver
+    is done (the check is the suite's time, not the run's).
     """
     _worker_setup(env, warm)
     instances: OrderedDict[str, Instance] = OrderedDict()
@@ -161,7 +165,11 @@ def _worker_main(conn, env: dict[str, str] | None = None, warm: Sequence[str] = 
         t0 = time.perf_counter()
         try:
             ensure_solver(spec.name, ref)
-            outcome = execute(RunTask(instances[inst_key], spec, seed), time_limit)
+            task = RunTask(instances[inst_key], spec, seed)
+            outcome = execute(task, time_limit)
+            if outcome.output is not None and outcome.output.walk is not None:
+                conn.send(_SOLVED)
+                outcome = settle(task, outcome)
         except SystemExit as e:  # sys.exit() in a solver is its failure, not the worker's death
             outcome = Outcome(None, time.perf_counter() - t0, "error", f"solver called sys.exit({e.code!r})")
         except Exception as e:
@@ -185,6 +193,8 @@ def _instance_key(inst: Instance) -> str:
 
 #: What a worker sends once it is set up, before its first task (so start-up never counts as run time).
 _READY = "ready"
+#: What a worker sends when its solver has returned a walk, before it checks it (no time limit then).
+_SOLVED = "solved"
 
 
 @dataclass
@@ -194,6 +204,7 @@ class _Worker:
     task: RunTask | None = None
     started: float = 0.0
     ready: bool = False
+    checking: bool = False  # the solver returned; the worker route-checks its walk (no time limit)
     instances: OrderedDict = field(default_factory=OrderedDict)  # keys the worker holds, oldest first
 
 
@@ -296,6 +307,8 @@ class ProcessExecutor:
         return fresh
 
     def _deadline(self, w: _Worker, time_limit: float) -> float:
+        if w.checking:
+            return math.inf
         return w.started + time_limit + self.grace + 0.1 * time_limit
 
     def run(self, tasks: Sequence[RunTask], time_limit: float | None) -> Iterator[tuple[RunTask, Outcome]]:
@@ -334,6 +347,9 @@ class ProcessExecutor:
                     except (EOFError, OSError):
                         outcome = None
                         w.process.join(1)  # the pipe closed: the worker is on its way out
+                    if isinstance(outcome, str):  # _SOLVED: the run's time is over, its check begins
+                        w.checking = True
+                        continue
                     if outcome is not None:
                         w.task = None
                         outcome.attempts = attempts.get(task.key, 0) + 1
@@ -384,7 +400,7 @@ class ProcessExecutor:
             w.instances[key] = True
             while len(w.instances) > _WORKER_INSTANCES:
                 w.instances.popitem(last=False)
-        w.task, w.started = task, time.perf_counter()
+        w.task, w.started, w.checking = task, time.perf_counter(), False
 
     def _check_start(self, w: _Worker, ready: list) -> None:
         """A starting worker said it is ready, or died on the way (too often: the environment is broken)."""
