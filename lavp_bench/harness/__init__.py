@@ -1,8 +1,10 @@
 """The harness: plans (instance x solver x seed) runs, executes them, checks and records every one.
 
 Each run executes in a worker process (``workers >= 1``), so a solver that raises, crashes or hangs
-costs only its own run: it becomes a row and the sweep goes on. Walks come back to the driver, which
-alone replays them through :func:`lavp_bench.model.route.check_route` and writes the db; a walk that fails
+costs only its own run: it becomes a row and the sweep goes on. Each walk is replayed through
+:func:`lavp_bench.model.route.check_route` where it was made (the worker, :func:`lavp_bench.harness.rows.settle`),
+which sends the driver the check and the walk's compact text (:mod:`lavp_bench.model.walks`), never
+its cells, so the driver's memory is the answer's size; the driver writes the db; a walk that fails
 the check is recorded ``invalid``. Rows are committed as runs end, so an interrupted sweep loses only
 the runs in flight, and a rerun skips what is stored.
 

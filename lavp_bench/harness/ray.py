@@ -1,8 +1,9 @@
 """Run sweeps on Ray: each (instance, solver, seed) is one Ray task; the driver alone writes the db.
 
 :class:`RayExecutor` is an :class:`lavp_bench.harness.tasks.Executor`, so :func:`lavp_bench.run_sweep`
-drives it exactly like the local one: outcomes stream back as tasks finish (``ray.wait``), the
-driver replays each walk through the route check and commits the row. The same seeds give the
+drives it exactly like the local one: outcomes stream back as tasks finish (``ray.wait``), each
+walk already route-checked and compact (the node's worker process did it, as locally), and the
+driver commits the row. The same seeds give the
 same rows under both executors.
 
 Inside each Ray task, the run itself executes in a child process of the Ray worker, supervised by

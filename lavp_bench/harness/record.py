@@ -60,7 +60,7 @@ class RunRecord(TypedDict, total=False):
     ride_max: Annotated[float | None, STORED, REPORT]
     message: Annotated[str | None, STORED, REPORT]
     stats: Annotated[Json | None, STORED, REPORT, JSON]  # the solver's JSON-able extras (trace, ...)
-    walk: Annotated[list[Any] | None, STORED, JSON]
+    walk: Annotated[list[Any] | str | None, STORED, JSON]  # read: a list; made by a worker: its stored text
     versions: Annotated[dict[str, str] | None, STORED, REPORT, JSON]
     commit: Annotated[str | None, STORED, REPORT]
     host: Annotated[str | None, STORED, REPORT]
