@@ -200,3 +200,20 @@ def test_show_refuses_a_walk_too_long_to_draw(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(show, "MAX_SHOW_CELLS", 1000)
     assert cli_main(["show", str(path), "--db", str(db), "--out", str(tmp_path / "s.png")]) == 0
     assert (tmp_path / "s.png").stat().st_size > 0
+
+
+def test_the_driver_receives_the_compact_walk_and_the_check_not_the_cells():
+    """What crosses the pipe from a worker: the walk's stored text and the route check (the driver's
+    memory is the answer's size however long the walk is)."""
+    from lavp_bench.harness.workers import ProcessExecutor
+
+    inst = make_grid(["." * 30], [0, 0], [0, 29], [([0, 1], [0, 28])])
+    ex = ProcessExecutor(1)
+    try:
+        ((task, outcome),) = list(ex.run([RunTask(inst, parse_spec("exact"), 0)], time_limit=60))
+    finally:
+        ex.close()
+    assert outcome.output.walk == [] and is_compact(outcome.walk) and walk_cells(outcome.walk) == 30
+    assert outcome.check.valid and outcome.check.distance == 29.0
+    r = make_row(task, outcome)
+    assert r["status"] == "ok" and r["distance"] == 29.0 and decode_walk(r["walk"]) == [[0, y] for y in range(30)]
