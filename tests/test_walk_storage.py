@@ -80,6 +80,12 @@ def test_a_grid_walk_is_compact_and_knows_its_length(walk):
     assert decode_walk(encode_walk([tuple(c) for c in walk])) == walk
 
 
+@pytest.mark.parametrize("walk", [[[-2**63, 0], [2**63 - 1, 0]], [[2**63, 0], [2**63, 1]], [[2**53, 0], [2**53, 1]],
+                                  np.array([[0, 0], [2**64 - 1, 0]], dtype=np.uint64)])
+def test_extreme_ints_never_wrap(walk):
+    assert decode_walk(encode_walk(walk)) == json_round_trip(walk)
+
+
 def test_a_long_corridor_walk_is_small():
     walk = [[0, y] for y in range(100_000)] + [[x, 99_999] for x in range(1, 100_000)]
     text = encode_walk(walk)

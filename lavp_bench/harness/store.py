@@ -365,7 +365,7 @@ class ResultStore:
         from its stored header (a compact walk) or its text's length (an old JSON walk), never by
         expanding it (``reader`` ends that sentence: who refuses it)."""
         with self._guard("reading a walk"):
-            found = self.conn.execute("SELECT id, substr(walk, 1, 64), length(walk) FROM runs WHERE run_key = ?",
+            found = self.conn.execute("SELECT id, substr(walk, 1, 128), length(walk) FROM runs WHERE run_key = ?",
                                       (run_key,)).fetchone()
         if found is None:
             raise StoreError(f"{self.path}: no run {printable(run_key, limit=80)}")

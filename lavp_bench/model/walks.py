@@ -40,11 +40,10 @@ def _grid_array(walk: Any) -> np.ndarray | None:
         return None
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.dtype.kind not in "iu":
         return None
-    if arr.dtype.kind == "u" and arr.size and int(arr.max()) >= _BOUND:
+    # bounds checked before any arithmetic: int64 differences of extreme values would wrap
+    if int(arr.max()) >= _BOUND or int(arr.min()) <= -_BOUND:
         return None
     arr = arr.astype(np.int64, copy=False)
-    if arr.size and int(np.abs(arr).max()) >= _BOUND:
-        return None
     if len(arr) > 1 and int(np.abs(np.diff(arr, axis=0)).max()) > 1:
         return None
     return arr
