@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -55,6 +56,7 @@ from lavp_bench.algorithms.sequencing import (
     dp_memory_bytes,
     dp_rounding_slack,
     dp_value_dtype,
+    is_valid_sequence,
     sequence_cost,
     solve_sequence_dp,
 )
@@ -62,7 +64,7 @@ from lavp_bench.model.instance import Instance, parse_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.model.solver import Solver, SolverOutput, parse_spec
 
-__all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "stops_for_sequence", "routing_warm_start", "in_arc_bound",
+__all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "stops_for_sequence", "solve_by_sequence", "routing_warm_start", "in_arc_bound",
            "dp_time_estimate", "AUTO_DP_USERS", "AUTO_RACE_USERS", "RACE_SHARE", "METHODS"]
 
 
@@ -90,6 +92,40 @@ def stops_for_sequence(instance: Instance, layer: PathLayer, seq: list[int]) -> 
     """The explicit stops of :func:`walk_for_sequence`'s walk on a capacity instance (None without one:
     the first visit serves there, and the walk may be trimmed)."""
     return None if instance.capacity is None else layer.route_stops(seq)
+
+
+def solve_by_sequence(instance: Instance, *, time_limit: float | None, option_limit: float | None,
+                      sequence: Callable[[np.ndarray, float | None], tuple[list[int], dict[str, Any]]],
+                      broken: str) -> SolverOutput:
+    """The shared body of the spot-matrix heuristics (VROOM, PyVRP): the path layer's matrix, a
+    spot sequence from ``sequence(dist, seconds)`` within the tighter of ``option_limit`` and the
+    harness's ``time_limit`` (its ``ValueError`` an ``incomplete`` run), checked for precedence
+    (``broken`` says why not), then walked back along exact paths with its stops."""
+    n = instance.n_users
+    t0 = time.perf_counter()
+    layer = shortest_paths(instance)
+    t1 = time.perf_counter()
+    limits = [v for v in (option_limit or None, None if time_limit is None else time_limit - (t1 - t0))
+              if v is not None]
+    limit = max(0.01, min(limits)) if limits else None
+    stats: dict[str, Any] = {"path_method": layer.method, "time_limit_s": limit}
+    if n == 0:
+        seq = [0, 1]
+    else:
+        try:
+            seq, found = sequence(layer.dist, limit)
+        except ValueError as e:
+            return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1,
+                                stats=stats)
+        stats.update(found)
+    t2 = time.perf_counter()
+    if not is_valid_sequence(seq, n):
+        return SolverOutput(None, "incomplete", f"{broken}: {seq}", prep_s=t1 - t0, solve_s=t2 - t1, stats=stats)
+    cost = sequence_cost(layer.dist, seq)
+    stats["sequence"] = seq
+    walk, distance, _ = walk_for_sequence(instance, layer, seq, cost)
+    return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats,
+                        stops=stops_for_sequence(instance, layer, seq))
 
 
 def _physical_memory() -> int | None:

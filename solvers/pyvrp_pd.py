@@ -27,11 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from lavp_bench.algorithms.paths import shortest_paths
-from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost
 from lavp_bench.model.instance import Instance
 from lavp_bench.model.solver import Solver, SolverOutput
-from solvers.exact import stops_for_sequence, walk_for_sequence
+from solvers.exact import solve_by_sequence
 
 __all__ = ["PyVRPSolver", "PyVRPOptions", "pyvrp_sequence", "integer_scale"]
 
@@ -148,30 +146,7 @@ class PyVRPSolver(Solver):
     # label: the default (``pyvrp:time_limit=30``), as the literature benchmark's tables show it
 
     def solve(self, instance: Instance, *, seed: int, time_limit: float | None = None) -> SolverOutput:
-        o = self.options
-        n = instance.n_users
-        t0 = time.perf_counter()
-        layer = shortest_paths(instance)
-        t1 = time.perf_counter()
-        limits = [v for v in (o.time_limit or None, None if time_limit is None else time_limit - (t1 - t0))
-                  if v is not None]
-        limit = max(0.01, min(limits)) if limits else None
-        stats: dict[str, Any] = {"path_method": layer.method, "time_limit_s": limit}
-        if n == 0:
-            seq = [0, 1]
-        else:
-            try:
-                seq, found = pyvrp_sequence(layer.dist, n, o, limit, seed, instance.capacity)
-            except ValueError as e:
-                return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1,
-                                    stats=stats)
-            stats.update(found)
-        t2 = time.perf_counter()
-        if not is_valid_sequence(seq, n):
-            return SolverOutput(None, "incomplete", f"PyVRP found no feasible tour serving every user: {seq}",
-                                prep_s=t1 - t0, solve_s=t2 - t1, stats=stats)
-        cost = sequence_cost(layer.dist, seq)
-        stats["sequence"] = seq
-        walk, distance, _ = walk_for_sequence(instance, layer, seq, cost)
-        return SolverOutput(walk, prep_s=t1 - t0, solve_s=t2 - t1, claimed_distance=distance, stats=stats,
-                            stops=stops_for_sequence(instance, layer, seq))
+        o, n = self.options, instance.n_users
+        return solve_by_sequence(instance, time_limit=time_limit, option_limit=o.time_limit,
+                                 sequence=lambda dist, limit: pyvrp_sequence(dist, n, o, limit, seed, instance.capacity),
+                                 broken="PyVRP found no feasible tour serving every user")
