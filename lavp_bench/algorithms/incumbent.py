@@ -70,9 +70,9 @@ def _best_pair_insertion(d, seq, length, p, q):
 
 
 @njit(cache=True)
-def _insert_pair(seq, length, p, q, a, b):
-    """Inserts ``p`` after position ``a`` and ``q`` after position ``b`` of ``seq[:length]``."""
-    out = np.empty(length + 2, np.int64)
+def insert_at(seq, length, p, q, a, b, out):
+    """``seq[:length]`` with ``p`` after position ``a`` and ``q`` after ``b`` written to ``out``;
+    returns the new length."""
     k = 0
     for t in range(length):
         out[k] = seq[t]
@@ -86,6 +86,14 @@ def _insert_pair(seq, length, p, q, a, b):
         elif t == b:
             out[k] = q
             k += 1
+    return length + 2
+
+
+@njit(cache=True)
+def _insert_pair(seq, length, p, q, a, b):
+    """Inserts ``p`` after position ``a`` and ``q`` after position ``b`` of ``seq[:length]``."""
+    out = np.empty(length + 2, np.int64)
+    insert_at(seq, length, p, q, a, b, out)
     return out
 
 

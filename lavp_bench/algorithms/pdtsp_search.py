@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .incumbent import _tour_cost, penalised
+from .incumbent import _tour_cost, insert_at, penalised
 from .sequencing import is_valid_sequence
 
 __all__ = ["SearchResult", "search"]
@@ -124,25 +124,6 @@ def _best_insertion(d, seq, length, p, q, blink, state, suf, arg):
             if apart < best:
                 best, ba, bb = apart, a, arg[a + 1]
     return best, ba, bb
-
-
-@njit(cache=True)
-def _insert_at(seq, length, p, q, a, b, out):
-    """``seq[:length]`` with ``p`` after position ``a`` and ``q`` after ``b`` written to ``out``."""
-    k = 0
-    for t in range(length):
-        out[k] = seq[t]
-        k += 1
-        if t == a:
-            out[k] = p
-            k += 1
-            if b == a:
-                out[k] = q
-                k += 1
-        elif t == b:
-            out[k] = q
-            k += 1
-    return length + 2
 
 
 @njit(cache=True)
@@ -289,7 +270,7 @@ def _relocate_at(d, n, seq, pos, v, eps, state, buf, suf, arg, fwd, bwd, active)
     if delta >= gain - eps:
         return False
     active[seq[pp - 1]] = active[seq[pp + 1]] = active[seq[pq - 1]] = active[seq[pq + 1]] = True
-    _insert_at(buf, L - 2, p, q, ia, ib, seq)
+    insert_at(buf, L - 2, p, q, ia, ib, seq)
     _positions(seq, pos)
     active[seq[pos[p] - 1]] = active[seq[pos[p] + 1]] = active[seq[pos[q] - 1]] = active[seq[pos[q] + 1]] = True
     active[p] = active[q] = True
@@ -399,7 +380,7 @@ def _ruin_recreate(d, n, nbr, cur, out, state, max_pairs, max_string, blink, pos
         if a < 0:  # every position blinked: price them all
             _, a, b = _best_insertion(d, out, length, i, n + i, 0.0, state, suf, arg)
         buf[:length] = out[:length]
-        length = _insert_at(buf, length, i, n + i, a, b, out)
+        length = insert_at(buf, length, i, n + i, a, b, out)
 
 
 @njit(cache=True)
@@ -469,7 +450,7 @@ def _start_tour(d, n, nbr, granular, state, eps, reach):
     for i in order:
         _, a, b = _best_insertion(d, seq, length, i, n + i, 0.0, state, suf, arg)
         buf[:length] = seq[:length]
-        length = _insert_at(buf, length, i, n + i, a, b, seq)
+        length = insert_at(buf, length, i, n + i, a, b, seq)
     pos = np.empty(L, np.int64)
     _local_search(d, n, nbr, granular, seq, pos, eps, state, buf, suf, arg, np.empty(L), np.empty(L), reach,
                   np.ones(L, np.bool_), True)
