@@ -479,6 +479,21 @@ def _grow_goc(W, lab, m, n, gain, size, max_spots):
 
 
 @njit(cache=True)
+def _keep_goc(lab, inside, m, out, ms, nc, max_cuts):
+    """Records the grown sets ``lab`` as cut ``nc`` when violated (weight ``inside`` above
+    ``|S| - m - 1``) and there is room; returns the new cut count."""
+    size = 0
+    for w in range(lab.shape[0]):
+        if lab[w] > 0:
+            size += 1
+    if inside > size - m - 1 + VIOLATION_EPS and nc < max_cuts:
+        out[nc] = lab
+        ms[nc] = m
+        nc += 1
+    return nc
+
+
+@njit(cache=True)
 def separate_goc(n_users, X, max_cuts, max_spots):
     """Violated generalised order constraints (Ruland & Rodin) with ``m = 2`` and ``m = 3`` sets,
     by greedy growth from every seed pattern of pairs.
@@ -509,15 +524,7 @@ def separate_goc(n_users, X, max_cuts, max_spots):
             for w in range(nv):
                 gain[0, w] = W[w, a] + W[w, n + b]
                 gain[1, w] = W[w, b] + W[w, n + a]
-            inside = _grow_goc(W, lab, 2, n, gain, 4, max_spots)
-            size = 0
-            for w in range(nv):
-                if lab[w] > 0:
-                    size += 1
-            if inside > size - 3 + VIOLATION_EPS and nc < max_cuts:
-                out[nc] = lab
-                ms[nc] = 2
-                nc += 1
+            nc = _keep_goc(lab, _grow_goc(W, lab, 2, n, gain, 4, max_spots), 2, out, ms, nc, max_cuts)
     for a in range(1, n + 1):
         for b in range(1, n + 1):
             for c in range(1, n + 1):
@@ -537,15 +544,7 @@ def separate_goc(n_users, X, max_cuts, max_spots):
                     gain[0, w] = W[w, a] + W[w, n + c]
                     gain[1, w] = W[w, b] + W[w, n + a]
                     gain[2, w] = W[w, c] + W[w, n + b]
-                inside = _grow_goc(W, lab, 3, n, gain, 6, max_spots)
-                size = 0
-                for w in range(nv):
-                    if lab[w] > 0:
-                        size += 1
-                if inside > size - 4 + VIOLATION_EPS and nc < max_cuts:
-                    out[nc] = lab
-                    ms[nc] = 3
-                    nc += 1
+                nc = _keep_goc(lab, _grow_goc(W, lab, 3, n, gain, 6, max_spots), 3, out, ms, nc, max_cuts)
     return out[:nc], ms[:nc]
 
 
