@@ -11,15 +11,13 @@ with ``method=branch-and-cut`` and a time limit; the distance is the route check
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from exact_root_ablation import DUMITRESCU  # noqa: E402
+from exact_root_ablation import DUMITRESCU, machine_line, write_report  # noqa: E402
 
 from lavp_bench.model.route import check_route  # noqa: E402
 from lavp_bench.model.solver import parse_spec  # noqa: E402
@@ -60,19 +58,14 @@ def main() -> None:
     proven = [r for r in raw if r["proven"]]
     lines = ["# exact branch-and-cut on the Dumitrescu PDTSP set\n",
              f"`.venv/bin/python benchmarks/exact_dumitrescu.py --users {a.users} --letters {a.letters} "
-             f"--time-limit {a.time_limit:g}` at commit `{commit}` on {platform.node()} ({platform.machine()}), "
-             "a loaded shared 2-core VM (other jobs running), one thread per solve.\n",
+             f"--time-limit {a.time_limit:g}` {machine_line(commit)}, one thread per solve.\n",
              f"{len(proven)}/{len(raw)} proven within {a.time_limit:g} s"
              + (f" (seconds to proof {min(r['seconds'] for r in proven):.1f}-{max(r['seconds'] for r in proven):.1f})"
                 if proven else "") + "; distance = the route check's; gap % = 100 (distance - bound) / distance; "
              "root gap % = 100 (BKS - root bound) / BKS.\n",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
-    text = "\n".join(lines) + "\n"
-    if a.out:
-        Path(a.out).write_text(text)
-        Path(a.out).with_suffix(".json").write_text(json.dumps(raw, indent=1) + "\n")
-    print(text)
+    write_report(a.out, "\n".join(lines) + "\n", raw)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import subprocess
 import time
@@ -36,6 +37,22 @@ def load_dumitrescu(path: str | Path) -> tuple[np.ndarray, int, float | None]:
     ``.sol`` cost beside it (None without one)."""
     inst = read_pdtsp(path)
     return np.asarray(inst.costs, dtype=float), inst.n_users, inst.best_known.cost if inst.best_known else None
+
+
+def machine_line(commit: str) -> str:
+    """Where a run was made: commit, host, CPUs and the load average measured as the report is written
+    (the box is shared, so the load says how much CPU the solves may have had)."""
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    return (f"at commit `{commit}` on {platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs, "
+            f"load average {load} at the end)")
+
+
+def write_report(out: str | Path | None, text: str, raw: list) -> None:
+    """The markdown report and its raw rows as JSON beside it (``.json``); printed either way."""
+    if out:
+        Path(out).write_text(text)
+        Path(out).with_suffix(".json").write_text(json.dumps(raw, indent=1) + "\n")
+    print(text)
 
 
 def settings() -> list[tuple[str, bool, tuple[str, ...] | None]]:
@@ -80,16 +97,12 @@ def main() -> None:
         table.append(row)
     md = ["# Root gap per cut family (Dumitrescu set)\n",
           f"`{' '.join(['.venv/bin/python', 'benchmarks/exact_root_ablation.py', '--users', a.users, '--letters', a.letters])}`"
-          f" at commit `{commit}` on {platform.node()} ({platform.machine()}), a loaded shared 2-core VM.\n",
+          f" {machine_line(commit)}.\n",
           "Cell: `100 (BKS - root bound) / BKS` (certified root bound, `node_limit=1`) and the root's seconds; "
           "BKS from the `.sol` files (proven optima for this set).\n",
           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     md += ["| " + " | ".join(r) + " |" for r in table]
-    text = "\n".join(md) + "\n"
-    if a.out:
-        Path(a.out).write_text(text)
-        Path(a.out).with_suffix(".json").write_text(json.dumps(raw, indent=1) + "\n")
-    print(text)
+    write_report(a.out, "\n".join(md) + "\n", raw)
 
 
 if __name__ == "__main__":
