@@ -37,7 +37,7 @@ from lavp_bench.model.instance import FORMAT, SEMANTICS, BestKnown, Instance, pa
 from lavp_bench.model.reading import read_text
 from lavp_bench.model.route import check_best_known
 from lavp_bench.sets.tsplib import MAX_DIMENSION
-from lavp_bench.sets.tsppd import ImportResult, import_files
+from lavp_bench.sets.tsppd import ImportResult, expand_files, import_files
 
 __all__ = ["read_pdtsp", "import_pdtsp", "literature_set", "SETS", "read_pdtsp_solution", "with_best_known", "pdtsp_files", "is_pdtsp_file",
            "ATTRIBUTION", "SUFFIXES"]
@@ -230,15 +230,5 @@ def import_pdtsp(paths: Iterable[str | Path], out_dir: str | Path, *, semantics:
 
 def pdtsp_files(paths: Iterable[str | Path]) -> list[Path]:
     """Files and folders (each folder's PDTSP files, recursively, sorted) as a list of files."""
-    files: list[Path] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found = sorted(f for f in p.rglob("*") if is_pdtsp_file(f) and f.is_file())
-            if not found:
-                raise InstanceError("no PDTSP files (*.txt, *.pdt) in this folder", source=str(p))
-            files += found
-        elif p.exists():
-            files.append(p)
-        else:
-            raise InstanceError("no such file or folder", source=str(p))
-    return files
+    return expand_files(paths, is_pdtsp_file, "PDTSP files (*.txt, *.pdt)", recursive=True)
+

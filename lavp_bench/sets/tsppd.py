@@ -42,7 +42,7 @@ from lavp_bench.model.outputs import write_text
 from lavp_bench.model.reading import read_text
 from lavp_bench.sets.tsplib import MAX_DIMENSION, MAX_VALUE, read_tsplib
 
-__all__ = ["read_tsppd", "import_tsppd", "import_files", "tsppd_files", "safe_file_name", "ImportResult", "ATTRIBUTION"]
+__all__ = ["read_tsppd", "import_tsppd", "import_files", "tsppd_files", "expand_files", "safe_file_name", "ImportResult", "ATTRIBUTION"]
 
 ATTRIBUTION = ("tsppdlib, Grubhub's public TSPPD test library (github.com/grubhub/tsppdlib): TSPLIB format "
                "extended with a PRECEDENCE_SECTION")
@@ -227,12 +227,20 @@ def safe_file_name(name: str) -> str:
 def tsppd_files(paths: Iterable[str | Path]) -> list[Path]:
     """Files and folders (each folder's ``*.tsp`` and ``*.json``, sorted) as a list of files;
     raises :class:`InstanceError` on a missing path or a folder with neither."""
+    return expand_files(paths, lambda f: f.suffix.lower() in SUFFIXES, "*.tsp or *.json files", recursive=False)
+
+
+def expand_files(paths: Iterable[str | Path], accept: Callable[[Path], bool], what: str, *,
+                 recursive: bool) -> list[Path]:
+    """The importers' file lists: each file as given, each folder's files that ``accept`` takes
+    (sorted; below it too when ``recursive``); :class:`InstanceError` on a missing path or a
+    folder with none of ``what``."""
     files: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(f for f in p.iterdir() if f.suffix.lower() in SUFFIXES and f.is_file())
+            found = sorted(f for f in (p.rglob("*") if recursive else p.iterdir()) if accept(f) and f.is_file())
             if not found:
-                raise InstanceError("no *.tsp or *.json files in this folder", source=str(p))
+                raise InstanceError(f"no {what} in this folder", source=str(p))
             files += found
         elif p.exists():
             files.append(p)
