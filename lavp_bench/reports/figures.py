@@ -110,10 +110,11 @@ def _plain_log_ticks(ax, tau_max: float) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
-def gap_time_figure(rows, *, kind: str = "grid", styles: dict | None = None, title: str | None = None):
-    """One point per ok run with a gap: solver time (log) against the gap to the reference (%)."""
+def _run_scatter(rows, kind: str, y: str, x, styles: dict | None):
+    """The ok runs of ``kind`` with a ``y`` value, one hollow marker per run per solver label at
+    ``(x(runs), runs[y])``: ``(fig, ax, runs, labels)``, or None when there is none."""
     df = _frame(rows)
-    df = df[(df["status"] == "ok") & (df["distance_kind"].fillna("grid") == kind) & df["gap_pct"].notna()]
+    df = df[(df["status"] == "ok") & (df["distance_kind"].fillna("grid") == kind) & df[y].notna()]
     if df.empty:
         return None
     plt = pyplot()
@@ -122,8 +123,17 @@ def gap_time_figure(rows, *, kind: str = "grid", styles: dict | None = None, tit
     for label in labels:
         d = df[df["label"] == label]
         st = style_for(styles, label)
-        ax.scatter(d["time_s"].clip(lower=TIME_FLOOR_S), d["gap_pct"], s=22, marker=st["marker"], facecolors="none",
+        ax.scatter(x(d), d[y], s=22, marker=st["marker"], facecolors="none",
                    edgecolors=st["color"], linewidths=1.1, alpha=0.85, label=f"{label} ({len(d)} runs)")
+    return fig, ax, df, labels
+
+
+def gap_time_figure(rows, *, kind: str = "grid", styles: dict | None = None, title: str | None = None):
+    """One point per ok run with a gap: solver time (log) against the gap to the reference (%)."""
+    drawn = _run_scatter(rows, kind, "gap_pct", lambda d: d["time_s"].clip(lower=TIME_FLOOR_S), styles)
+    if drawn is None:
+        return None
+    fig, ax, df, labels = drawn
     ax.set_xscale("log")
     gaps = df["gap_pct"].to_numpy()
     if gaps.max() > 50 * max(np.median(np.abs(gaps)), 0.1):
@@ -142,18 +152,10 @@ def gap_time_figure(rows, *, kind: str = "grid", styles: dict | None = None, tit
 
 def detour_figure(rows, *, kind: str = "grid", styles: dict | None = None, title: str | None = None):
     """One point per ok run: its distance against its worst user detour (ride / own shortest path)."""
-    df = _frame(rows)
-    df = df[(df["status"] == "ok") & (df["distance_kind"].fillna("grid") == kind) & df["detour_max"].notna()]
-    if df.empty:
+    drawn = _run_scatter(rows, kind, "detour_max", lambda d: d["distance"], styles)
+    if drawn is None:
         return None
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.2, 4.2))
-    labels = label_order(df["label"].unique())
-    for label in labels:
-        d = df[df["label"] == label]
-        st = style_for(styles, label)
-        ax.scatter(d["distance"], d["detour_max"], s=22, marker=st["marker"], facecolors="none",
-                   edgecolors=st["color"], linewidths=1.1, alpha=0.85, label=f"{label} ({len(d)} runs)")
+    fig, ax, df, labels = drawn
     ax.axhline(1.0, color="#999999", lw=0.8, ls=":")
     ax.set_xlabel("checked distance of the route")
     ax.set_ylabel("worst user detour (ride / own shortest path)")
