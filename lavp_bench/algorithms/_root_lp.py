@@ -35,13 +35,15 @@ PRICE_EPS = 1e-7
 
 @dataclass
 class RootLP:
-    """What the loop leaves: ``raw`` the best Lagrangian bound (uncertified), ``lp`` the last LP
+    """What the loop leaves: ``raw`` the best Lagrangian bound (uncertified) and ``reduced`` the
+    reduced costs ``c - A^T y`` over every arc behind it, ``lp`` the last LP
     value over the core, ``x`` the last LP point over all arcs, ``rows`` the cuts in the final LP
     (the degree equations not included), ``binding`` which of them had a nonzero dual at the last
     LP, ``converged`` whether no cut was violated and no arc priced in at the end, and the loop's
     counters and seconds (``profile``), ``trace`` its ``(seconds, raw)`` points."""
 
     raw: float
+    reduced: np.ndarray
     lp: float
     x: np.ndarray
     rows: list[Row]
@@ -155,6 +157,7 @@ def cut_and_price(cost: np.ndarray, tail: np.ndarray, head: np.ndarray, nv: int,
 
     add_cols(np.asarray(core, np.int64))
     best = -math.inf
+    best_rc = np.zeros(n_arcs)
     lp = -math.inf
     x = np.zeros(n_arcs)
     converged = False
@@ -178,7 +181,8 @@ def cut_and_price(cost: np.ndarray, tail: np.ndarray, head: np.ndarray, nv: int,
         rd = np.asarray(sol.row_dual)
         y_rows = rd[2 * nv - 2:]
         raw, rc = lagrangian(cost, tail, head, nv, rd[:nv - 1], rd[nv - 1:2 * nv - 2], rows, y_rows)
-        best = max(best, raw)
+        if raw > best:
+            best, best_rc = raw, rc
         x = np.zeros(n_arcs)
         x[cols] = np.asarray(sol.col_value)
         lp = float(h.getInfo().objective_function_value)
@@ -204,4 +208,4 @@ def cut_and_price(cost: np.ndarray, tail: np.ndarray, head: np.ndarray, nv: int,
     prof["seconds"] = time.perf_counter() - t0
     binding = np.zeros(len(rows), np.bool_)
     binding[:len(y_rows)] = np.abs(y_rows) > 1e-9
-    return RootLP(best, lp, x, rows, binding, converged, rounds, len(cols), prof, trace)
+    return RootLP(best, best_rc, lp, x, rows, binding, converged, rounds, len(cols), prof, trace)

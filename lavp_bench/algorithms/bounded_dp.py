@@ -34,12 +34,26 @@ search's.
 
 All three are additive or table look-ups, so a label's bound costs ``O(#tables)`` after the
 ``O(N)`` decoding of its state, and stops at the first that prunes the label.
+
+**Reduced costs** (``reduced``, :class:`ReducedCosts`): an LP relaxation with row duals ``y`` proves
+``cost(seq) >= L + rc(seq)`` for every sequence, ``L`` its Lagrangian bound and ``rc >= 0`` the
+reduced costs of the arcs. So does any mix: ``cost >= (1 - w) L + [w cost + (1 - w) rc](seq)``.
+The kernel then runs a second bound set, the same three bounds on the arc costs ``w d + (1 - w) rc``
+(:data:`REDUCED_WEIGHT`), beside the matrix's. Each label keeps, per set, the least cost of the
+paths that reach it (the matrix's with its predecessor, for the walk back), and is pruned when
+either set's cost plus completion bound passes ``UB`` (less the set's constant). Each is a lower
+bound on every sequence through the label, so an optimal sequence's labels still stay; with
+the second set the labels are a subset of those without it. Its root bound is the LP's, or
+above it where the tables add: Dumitrescu N=20-25 and Euclidean N=20-25 start 4-11 % below the
+optimum instead of 10-26 %.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit, objmode
@@ -47,6 +61,7 @@ from numba import njit, objmode
 from .sequencing import DEFAULT_MAX_USERS, seats_bind
 
 __all__ = ["solve_sequence_bounded", "heuristic_tour", "capacity_ok", "BoundedStats", "LabelBudgetExceeded",
+           "ReducedCosts", "REDUCED_WEIGHT",
            "BoundsTooWeak", "closure",
            "DEFAULT_TABLE_USERS", "WIDE_TABLE_USERS", "default_table_users"]
 
@@ -69,9 +84,35 @@ _MAX_TABLES_SEATS = 5
 #: while the longer search (~1 s at N=20) is small beside the DP's seconds there.
 _SEARCH_ITERATIONS = 50
 _SEARCH_ITERATIONS_SEATS = 1000
+#: The matrix's share in the reduced-cost bound set's arc costs (:meth:`ReducedCosts.weighted`): the
+#: LP's reduced costs alone are 0 along the LP's support, so their tables add nothing to its bound;
+#: half and half, the tables see both. Labels to proof (12 users per table): prob20e 23 M at 0.5
+#: against 50 M at 0.4 and 29 M at 0.6, prob25e 177 M against 208 M and 223 M.
+REDUCED_WEIGHT = 0.5
 _EMPTY = np.int64(-1)
 _CLOCK_EVERY = (1 << 20) - 1  # the kernel reads the clock every 2^20 labels (~0.1 s), where it has a deadline
 _MIX = np.int64(0x9E3779B97F4A7C1)  # odd multiplier of the label hash (Fibonacci hashing)
+
+
+@dataclass(frozen=True)
+class ReducedCosts:
+    """What an LP relaxation of the sequencing problem proves about every sequence within its seats:
+    it costs at least ``bound`` plus the sum of ``reduced[u, v]`` over its arcs ``(u, v)``
+    (``(2N+2, 2N+2)``, each ``>= 0``, ``inf`` where no sequence goes). For LP row duals ``y`` of
+    the right signs, ``bound = b y + sum_a min(0, rc_a)`` over every arc and ``reduced = max(rc, 0)``
+    (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`)."""
+
+    bound: float
+    reduced: np.ndarray
+
+    def weighted(self, d: np.ndarray) -> np.ndarray:
+        """The arc costs of the reduced-cost bound set: :data:`REDUCED_WEIGHT` of ``d`` and the rest of
+        ``reduced`` (inf where either is), whose sequences cost at least ``(1 - REDUCED_WEIGHT) *
+        bound`` less than their cost in ``d``."""
+        w = REDUCED_WEIGHT
+        with np.errstate(invalid="ignore"):
+            m = w * np.asarray(d, np.float64) + (1.0 - w) * self.reduced
+        return np.where(np.isfinite(m), m, np.inf)
 
 
 class BoundedStats(dict):
@@ -179,6 +220,13 @@ def _grow_f(a, k):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _grow_rows(a, k):  # pragma: no cover - compiled
+    b = np.empty((max(2 * a.shape[0], k), a.shape[1]), a.dtype)
+    b[:a.shape[0]] = a
+    return b
+
+
+@njit(cache=True)
 def _label_sums(st, n, bnd, tidx, tsum):  # pragma: no cover - compiled
     """A label's additive in/out-arc sums over its users' statuses ``st`` and, per completion
     table, its row index and the detour terms of the users the table leaves out (``tidx``,
@@ -203,18 +251,23 @@ def _label_sums(st, n, bnd, tidx, tsum):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _step_bound(m, sm, tgt, in_s, out_s, bnd, tidx, tsum, slack, first):  # pragma: no cover - compiled
-    """The completion bound after user ``m`` (status ``sm``) moves on to spot ``tgt``: the largest
-    of the in-arc sum, the out-arc sum and the completion tables (module docstring), or the first of
-    them found above ``slack`` (the label is pruned then, whatever the others say). The tables are
-    read from ``first`` on; returns the bound and the table that exceeded ``slack`` (else ``first``),
-    where the caller starts next time: neighbouring labels are pruned by the same table, and each
-    table read is a cache miss (``3^r x (2N+2)`` entries, up to ~90 MB each)."""
-    a_in, b_out, _, out_min, tables, tpos, tpw, tadd = bnd
-    lb = max(in_s - a_in[m, sm] + a_in[m, sm + 1], out_s - b_out[m, sm] + b_out[m, sm + 1] + out_min[tgt])
+def _arc_step(m, sm, tgt, in_s, out_s, bnd):  # pragma: no cover - compiled
+    """The additive part of the completion bound after user ``m`` (status ``sm``) moves on to spot
+    ``tgt``: the larger of the in-arc and the out-arc sums (module docstring)."""
+    a_in, b_out, _, out_min = bnd[0], bnd[1], bnd[2], bnd[3]
+    return max(in_s - a_in[m, sm] + a_in[m, sm + 1], out_s - b_out[m, sm] + b_out[m, sm + 1] + out_min[tgt])
+
+
+@njit(cache=True)
+def _table_step(m, sm, tgt, lb, bnd, tidx, tsum, slack, first):  # pragma: no cover - compiled
+    """The completion bound after that move: the largest of ``lb`` (:func:`_arc_step`) and the
+    completion tables, or the first found above ``slack`` (the label is pruned then, whatever the
+    others say). The tables are read from ``first`` on; returns the bound and the table that
+    exceeded ``slack`` (else ``first``), where the caller starts next time: neighbouring labels are
+    pruned by the same table, and each table read is a cache miss (``3^r x (2N+2)`` entries, up to
+    ~90 MB each)."""
+    tables, tpos, tpw, tadd = bnd[4], bnd[5], bnd[6], bnd[7]
     n_tab = tables.shape[0]
-    if lb > slack:
-        return lb, first
     for q in range(n_tab):
         t = first + q
         if t >= n_tab:
@@ -231,37 +284,52 @@ def _step_bound(m, sm, tgt, in_s, out_s, bnd, tidx, tsum, slack, first):  # prag
 
 
 @njit(cache=True)
-def _kernel(d, n, cap, ub, bnd, max_gen, deadline):  # pragma: no cover - compiled
+def _kernel(n, cap, ub, costs, base, bsets, max_gen, deadline):  # pragma: no cover - compiled
     """The bounded forward DP. Returns (completed, best cost, the final label's index, labels kept,
     labels generated, the flat ``last user`` and ``predecessor`` arrays and their layer offsets);
     ``completed`` is False when more than ``max_gen`` labels were generated or the clock
     (``time.perf_counter``, read every :data:`_CLOCK_EVERY` labels) passed ``deadline`` (then
     nothing else holds).
 
-    A label is kept when its cost plus the completion bound of ``bnd`` (:func:`_step_bound`) stays
-    within ``ub``; of two labels with one state the cheaper stays."""
+    ``costs[b]`` (``(B, 2N+2, 2N+2)``) are the arc costs of bound set ``b``, ``base[b]`` its constant
+    and ``bsets[b]`` its arc sums and tables (:func:`_bound_set`); set 0 is the matrix itself (base
+    0), the others reduced costs (:class:`ReducedCosts`). Each label keeps, per set, the least cost
+    of the paths that reach it in that set's costs (set 0: the label's cost, with its predecessor);
+    it is kept when, for every set, that cost plus the set's completion bound stays within
+    ``ub - base[b]``: each set's sum is a lower bound on every sequence through the label."""
     cp = 2 * n + 1
+    n_sets = costs.shape[0]
     pow3 = np.empty(n, np.int64)
     p = 1
     for m in range(n):
         pow3[m] = p
         p *= 3
     thresh = ub + 1e-9 * max(1.0, abs(ub)) if np.isfinite(ub) else np.inf
+    thr = np.empty(n_sets)
+    for b in range(n_sets):
+        thr[b] = thresh - base[b]
     # every layer's labels: last user (int8) and predecessor index in the previous layer (int32);
     # layer 0 holds IS alone (a placeholder entry)
     all_m = np.zeros(1 << 16, np.int8)
     all_pred = np.full(1 << 16, -1, np.int32)
     start = np.zeros(2 * n + 2, np.int64)
     cur_s = np.zeros(1, np.int64)
-    cur_c = np.zeros(1, np.float64)
+    cur_c = np.zeros((1, n_sets), np.float64)
     n_cur = 1
     total = 1
     start[1] = 1
     generated = 0
     st = np.empty(n, np.int64)
-    tidx = np.empty(bnd[4].shape[0], np.int64)
-    tsum = np.zeros(bnd[4].shape[0])
-    first = 0  # the table that pruned last (:func:`_step_bound`)
+    n_tab = 1
+    for b in range(n_sets):
+        n_tab = max(n_tab, bsets[b][4].shape[0])
+    tidx = np.empty((n_sets, n_tab), np.int64)
+    tsum = np.zeros((n_sets, n_tab))
+    in_s = np.empty(n_sets)
+    out_s = np.empty(n_sets)
+    c = np.empty(n_sets)
+    lb = np.empty(n_sets)
+    first = np.zeros(n_sets, np.int64)  # per set, the table that pruned last (:func:`_table_step`)
     for k in range(2 * n):
         # hash table for the next layer: key = state * n + last user -> label index
         hcap = 1 << 10
@@ -269,16 +337,16 @@ def _kernel(d, n, cap, ub, bnd, max_gen, deadline):  # pragma: no cover - compil
             hcap <<= 1
         hkeys = np.full(hcap, _EMPTY, np.int64)
         hval = np.empty(hcap, np.int64)
-        nxt_s = np.empty(max(16, n_cur), np.int64)
-        nxt_c = np.empty(max(16, n_cur), np.float64)
-        nxt_m = np.empty(max(16, n_cur), np.int8)
-        nxt_p = np.empty(max(16, n_cur), np.int32)
+        size = max(16, n_cur)
+        nxt_s = np.empty(size, np.int64)
+        nxt_c = np.empty((size, n_sets), np.float64)
+        nxt_m = np.empty(size, np.int8)
+        nxt_p = np.empty(size, np.int32)
         n_nxt = 0
-        base = start[k]
+        base_k = start[k]
         last = k == 2 * n - 1  # the next event is the last: the completion is the arc to CP
         for i in range(n_cur):
             s = cur_s[i]
-            ci = cur_c[i]
             x = s
             onboard = 0
             for m in range(n):
@@ -288,9 +356,10 @@ def _kernel(d, n, cap, ub, bnd, max_gen, deadline):  # pragma: no cover - compil
                     onboard += 1
             j = 0
             if k > 0:
-                mi = all_m[base + i]
+                mi = all_m[base_k + i]
                 j = 1 + mi if st[mi] == 1 else 1 + n + mi
-            in_s, out_s = _label_sums(st, n, bnd, tidx, tsum)
+            for b in range(n_sets):
+                in_s[b], out_s[b] = _label_sums(st, n, bsets[b], tidx[b], tsum[b])
             for m in range(n):
                 sm = st[m]
                 if sm == 2 or (sm == 0 and onboard >= cap):
@@ -304,15 +373,30 @@ def _kernel(d, n, cap, ub, bnd, max_gen, deadline):  # pragma: no cover - compil
                         now = time.perf_counter()
                     if now > deadline:
                         return False, np.inf, -1, total, generated, all_m[:0], all_pred[:0], start
-                c = ci + d[j, tgt]
-                if not c <= thresh:
+                keep = True
+                for b in range(n_sets):  # the arc itself, then the additive bounds, then the tables
+                    c[b] = cur_c[i, b] + costs[b, j, tgt]
+                    if not c[b] <= thr[b]:
+                        keep = False
+                        break
+                if not keep:
                     continue
-                if last:
-                    lb = d[tgt, cp]
-                else:
-                    lb, first = _step_bound(m, sm, tgt, in_s, out_s, bnd, tidx, tsum, thresh - c, first)
-                if not c + lb <= thresh:
+                for b in range(n_sets):
+                    lb[b] = costs[b, tgt, cp] if last else _arc_step(m, sm, tgt, in_s[b], out_s[b], bsets[b])
+                    if not c[b] + lb[b] <= thr[b]:
+                        keep = False
+                        break
+                if not keep:
                     continue
+                if not last:
+                    for b in range(n_sets):
+                        lb[b], first[b] = _table_step(m, sm, tgt, lb[b], bsets[b], tidx[b], tsum[b],
+                                                      thr[b] - c[b], first[b])
+                        if not c[b] + lb[b] <= thr[b]:
+                            keep = False
+                            break
+                    if not keep:
+                        continue
                 ns = s + pow3[m]
                 key = ns * n + m
                 h = _slot(key, hcap)
@@ -325,19 +409,22 @@ def _kernel(d, n, cap, ub, bnd, max_gen, deadline):  # pragma: no cover - compil
                     h = (h + 1) & (hcap - 1)
                 if hkeys[h] == key:
                     li = hval[h]
-                    if c < nxt_c[li]:
-                        nxt_c[li] = c
+                    if c[0] < nxt_c[li, 0]:
+                        nxt_c[li, 0] = c[0]
                         nxt_p[li] = i
+                    for b in range(1, n_sets):  # each set's least cost, whichever path has it
+                        if c[b] < nxt_c[li, b]:
+                            nxt_c[li, b] = c[b]
                     continue
                 if n_nxt == len(nxt_s):
                     nxt_s = _grow_f(nxt_s, n_nxt + 1)
-                    nxt_c = _grow_f(nxt_c, n_nxt + 1)
+                    nxt_c = _grow_rows(nxt_c, n_nxt + 1)
                     nxt_m = _grow_f(nxt_m, n_nxt + 1)
                     nxt_p = _grow_f(nxt_p, n_nxt + 1)
                 hkeys[h] = key
                 hval[h] = n_nxt
                 nxt_s[n_nxt] = ns
-                nxt_c[n_nxt] = c
+                nxt_c[n_nxt, :] = c
                 nxt_m[n_nxt] = m
                 nxt_p[n_nxt] = i
                 n_nxt += 1
@@ -369,11 +456,11 @@ def _kernel(d, n, cap, ub, bnd, max_gen, deadline):  # pragma: no cover - compil
     best = np.inf
     best_i = -1
     if n_cur > 0 and start[2 * n] < start[2 * n + 1]:
-        base = start[2 * n]
+        base_k = start[2 * n]
         for i in range(n_cur):
-            c = cur_c[i] + d[1 + n + all_m[base + i], cp]
-            if c < best:
-                best = c
+            v = cur_c[i, 0] + costs[0, 1 + n + all_m[base_k + i], cp]
+            if v < best:
+                best = v
                 best_i = i
     return True, best, best_i, total - 1, generated, all_m[:total], all_pred[:total], start
 
@@ -483,13 +570,21 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     return tabs, tpos, tpw, tadd
 
 
-def default_table_users(n: int, capacity: int | None = None) -> int:
+def _bound_set(c: np.ndarray, n: int, table_users: int, order: list[int] | None,
+               capacity: int | None) -> tuple[Any, ...]:
+    """One bound set of the kernel on arc costs ``c``: the arc sums (:func:`_arc_bounds`) and the
+    completion tables (:func:`_tables`)."""
+    return (*_arc_bounds(c, n, capacity), *_tables(c, n, table_users, order, capacity))
+
+
+def default_table_users(n: int, capacity: int | None = None, reduced: bool = False) -> int:
     """Users per completion table for ``n`` users: :data:`DEFAULT_TABLE_USERS` up to N=15, one
     more above, where the tables pay for their ~3x cost, and one more again under binding seats,
-    where the bounds are weaker, or from :data:`WIDE_TABLE_USERS` users on."""
+    where the bounds are weaker, from :data:`WIDE_TABLE_USERS` users on, or with ``reduced`` costs
+    (their tables see more: prob20e 23 M labels with 12 users, 62 M with 11)."""
     if n <= DEFAULT_MAX_USERS:  # the plain DP's range
         return DEFAULT_TABLE_USERS
-    return DEFAULT_TABLE_USERS + 1 + (seats_bind(capacity, n) or n >= WIDE_TABLE_USERS)
+    return DEFAULT_TABLE_USERS + 1 + (seats_bind(capacity, n) or n >= WIDE_TABLE_USERS or reduced)
 
 
 def _root_bound(d: np.ndarray, n: int, a_in: np.ndarray, in_cp: float, tables: np.ndarray, tpos: np.ndarray,
@@ -563,7 +658,8 @@ def heuristic_tour(dist: np.ndarray, n: int, *, capacity: int | None = None, see
 def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float | None = None,
                            capacity: int | None = None, table_users: int | None = None,
                            max_generated: int | None = None, max_root_gap: float | None = None,
-                           time_limit: float | None = None, seed: int = 0) -> tuple[float, list[int], BoundedStats]:
+                           time_limit: float | None = None, reduced: ReducedCosts | None = None,
+                           seed: int = 0) -> tuple[float, list[int], BoundedStats]:
     """The optimal sequence for ``dist`` (spot index convention, as
     :func:`lavp_bench.algorithms.sequencing.solve_sequence_dp`), by the bounded DP.
 
@@ -581,7 +677,9 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     more than this share above the root bound, ``(tour - root) / tour``: the labels grow with that
     gap, so a caller can skip a search that would give up (None: always search). ``time_limit``:
     raise :class:`LabelBudgetExceeded` once this many seconds have passed since the call (checked
-    every ~10^6 labels; None: no limit), so a caller can keep the rest of its time.
+    every ~10^6 labels; None: no limit), so a caller can keep the rest of its time. ``reduced``:
+    an LP relaxation's Lagrangian bound and reduced costs (:class:`ReducedCosts`, within the same
+    seats), a second bound set beside the matrix's (module docstring).
     Returns ``(cost, seq, stats)``, ``cost`` the exact float64 cost of ``seq``. Raises ValueError
     on a malformed matrix or when no sequence has finite cost.
     """
@@ -597,8 +695,12 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
             raise ValueError("no sequence has finite cost: CP is unreachable from IS")
         return float(d[0, 1]), [0, 1], BoundedStats(labels=0, generated=0, upper_bound=float(d[0, 1]), tables=0,
                                                      table_users=0, root_bound=float(d[0, 1]), rounds=0)
+    if reduced is not None:
+        r = np.asarray(reduced.reduced)
+        if r.shape != d.shape or np.isnan(r).any() or (r < 0).any() or not math.isfinite(reduced.bound):
+            raise ValueError(f"reduced costs must be a {d.shape} matrix of values >= 0 (inf allowed) with a finite "
+                             f"bound, got shape {r.shape} and bound {reduced.bound!r}")
     cap = n if capacity is None else min(int(capacity), n)
-    a_in, b_out, in_cp, out_min = _arc_bounds(d, n, capacity)
     order = None
     seq0: list[int] = []  # the heuristic tour (none with a given bound)
     if upper_bound is None:
@@ -606,10 +708,12 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
         if seq0:
             order = [v - 1 for v in seq0 if 1 <= v <= n]
     if table_users is None:
-        table_users = default_table_users(n, capacity)
-    tables, tpos, tpw, tadd = _tables(d, n, table_users, order, capacity)
-    root = _root_bound(d, n, a_in, in_cp, tables, tpos, tadd)
-    bnd = (a_in, b_out, in_cp, out_min, tables, tpos, tpw, tadd)
+        table_users = default_table_users(n, capacity, reduced is not None)
+    costs = [d] if reduced is None else [d, reduced.weighted(d)]
+    base = [0.0] if reduced is None else [0.0, (1.0 - REDUCED_WEIGHT) * reduced.bound]
+    bsets = tuple(_bound_set(c, n, table_users, order, capacity) for c in costs)
+    roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7]) for c, b, bs in zip(costs, base, bsets)]
+    root = max(roots)
     if upper_bound is not None:
         ubs, source = [float(upper_bound)], "given"
     else:
@@ -626,13 +730,16 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
                             f"the heuristic tour {tour:.9g}, over the {100 * max_root_gap:g} % it tries",
                             upper_bound=tour, root_bound=root, tour=seq0 or None)
     budget = np.inf if max_generated is None else int(max_generated)
-    stats = BoundedStats(tables=int(tables.shape[0]), root_bound=root, ub_source=source,
+    tpos = bsets[0][5]
+    stats = BoundedStats(tables=sum(int(bs[4].shape[0]) for bs in bsets), root_bound=root, ub_source=source,
                          table_users=int(tpos.shape[0] and (tpos[0] >= 0).sum()))
+    if reduced is not None:
+        stats.update(reduced_bound=reduced.bound, root_bound_matrix=roots[0], root_bound_reduced=roots[1])
     generated = labels = rounds = 0
     for ub in ubs:
         rounds += 1
         done, best, best_i, total, gen, all_m, all_pred, start = _kernel(
-            d, n, cap, ub, bnd, float(budget - generated), deadline)
+            n, cap, ub, np.stack(costs), np.array(base), bsets, float(budget - generated), deadline)
         generated += int(gen)
         labels += int(total)
         stats.update(labels=labels, generated=generated, upper_bound=ub, rounds=rounds)

@@ -82,11 +82,12 @@ from pyscipopt import SCIP_LPSOLSTAT, SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, 
 from . import _root_lp
 from . import _separation as sep
 from ._capacity import Seats, usable_arcs
+from .bounded_dp import ReducedCosts
 from .incumbent import improve, lp_guided_tour, penalised
 from .pdtsp_search import search
 from .sequencing import is_valid_sequence, sequence_cost
 
-__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "heuristic_tour", "BOUND_TOL", "FAMILIES",
+__all__ = ["SequencingResult", "solve_branch_and_cut", "lower_bound", "root_reduced_costs", "heuristic_tour", "BOUND_TOL", "FAMILIES",
            "DEFAULT_FAMILIES"]
 
 #: Relative safety margin subtracted from SCIP's dual bound (see the module docstring).
@@ -666,6 +667,33 @@ def _trivial(d: np.ndarray, n: int, t0: float) -> SequencingResult:
         raise ValueError("no sequence has finite cost (some spots are unreachable from others)")
     t = time.perf_counter() - t0
     return SequencingResult(order, cost, cost, True, "trivial", {"nodes": 0, "time": t}, [(t, cost, cost)])
+
+
+def root_reduced_costs(dist: np.ndarray, n_users: int, *, time_limit: float, capacity: int | None = None,
+                       seed: int = 0) -> tuple[ReducedCosts, list[int], dict]:
+    """The root LP by the HiGHS cut-and-price loop (:mod:`._root_lp`, every default cut family)
+    within ``time_limit`` seconds, as what it proves about every sequence within ``capacity``
+    seats: its Lagrangian bound, less the float margin of :func:`_certify` (not rounded up to an
+    integer: it is added to reduced costs), and its reduced costs clipped at 0
+    (:class:`~.bounded_dp.ReducedCosts`, for :func:`~.bounded_dp.solve_sequence_bounded`). Also
+    returns the best tour it saw (the insertion start or an LP rounding) and the loop's counters.
+    Raises ValueError on a malformed matrix, RuntimeError without ``highspy`` or when no LP was
+    solved in time."""
+    if not _root_lp.available():
+        raise RuntimeError("the root LP needs highspy (the [mip] extra)")
+    t0 = time.perf_counter()
+    d, n = _check(dist, n_users)
+    solver = _BranchAndCut(d, n, cuts=True, seed=seed, t0=t0, progress=None, capacity=capacity, lp_root=True)
+    seq = _initial_tour(solver.dp, n, None, seed, 0.0, solver.seats)
+    root, best = solver.root_by_lp(seq, max(0.01, time_limit - (time.perf_counter() - t0)))
+    if not math.isfinite(root.raw):
+        raise RuntimeError(f"no root LP solved within {time_limit:g} s")
+    reduced = np.full((solver.nv, solver.nv), np.inf)
+    reduced[solver.tail, solver.head] = np.maximum(root.reduced, 0.0)
+    bound = _certify(root.raw, False, solver.slack)
+    info = {"bound": bound, "converged": root.converged, "rounds": root.rounds, "rows": len(root.rows),
+            "seconds": time.perf_counter() - t0}
+    return ReducedCosts(bound, reduced), [int(v) for v in best], info
 
 
 def lower_bound(dist: np.ndarray, n_users: int, *, time_limit: float | None = 60.0, seed: int = 0) -> float:

@@ -25,7 +25,11 @@ Sequencing methods (option ``method``):
   (:func:`bounded_budget`: a quarter of the DP's time within the DP's range, so an attempt
   that gives up costs at most ~1.25x the DP; above it a tenth of the time left, half under binding
   seats (:func:`bounded_seconds`), and at most :data:`BOUNDED_MAX_GENERATED` labels; above it, too, not at all when its root bound lies over
-  :data:`BOUNDED_MAX_ROOT_GAP` below its heuristic tour, seats unless they bind). If it gives up: the DP within its range
+  :data:`BOUNDED_MAX_ROOT_GAP` below its heuristic tour, seats unless they bind). Above the DP's
+  range without binding seats it first solves the root LP (HiGHS, :data:`ROOT_LP_SHARE` of the
+  time) and gives the bounded DP its reduced costs as a second bound set
+  (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`) and :data:`BOUNDED_REDUCED_SHARE`
+  of the time left. If it gives up: the DP within its range
   (no race: the bounds were weak), else branch-and-cut with the time left. Without the bounded DP (``bounded_users=0``, ``dtype=float32``,
   or above ``bounded_users``): the DP up to ``dp_users`` users (N=11: ~0.5 s); above that and up
   to ``race_users`` a race: branch-and-cut gets :data:`RACE_SHARE` of the DP's estimated time
@@ -68,7 +72,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lavp_bench.algorithms.bounded_dp import LabelBudgetExceeded, solve_sequence_bounded
+from lavp_bench.algorithms.bounded_dp import LabelBudgetExceeded, ReducedCosts, solve_sequence_bounded
 from lavp_bench.algorithms.paths import PathLayer, shortest_paths, stops_for_sequence, walk_for_sequence
 from lavp_bench.algorithms.sequencing import (
     DEFAULT_MAX_USERS,
@@ -85,7 +89,7 @@ from lavp_bench.model.solver import Solver, SolverOutput, module_available, pars
 
 __all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "stops_for_sequence", "solve_by_sequence", "routing_warm_start", "in_arc_bound",
            "dp_time_estimate", "bounded_budget", "bounded_seconds", "AUTO_DP_USERS", "AUTO_RACE_USERS", "AUTO_BOUNDED_USERS", "RACE_SHARE",
-           "BOUNDED_SHARE", "BOUNDED_TIME_SHARE", "BOUNDED_SEATS_SHARE", "BOUNDED_MAX_GENERATED", "BOUNDED_MAX_ROOT_GAP", "BOUNDED_GAP_USERS",
+           "BOUNDED_SHARE", "BOUNDED_TIME_SHARE", "BOUNDED_REDUCED_SHARE", "REDUCED_COSTS_USERS", "BOUNDED_SEATS_SHARE", "BOUNDED_MAX_GENERATED", "BOUNDED_MAX_ROOT_GAP", "BOUNDED_GAP_USERS",
            "ONE_SEAT_BC_USERS", "METHODS"]
 
 
@@ -145,6 +149,17 @@ BOUNDED_SHARE = 0.25
 #: (Euclidean N=24-25) a quarter of the minute took that time from branch-and-cut for nothing
 #: (certified gaps 2.0-5.9 % after 60 s, against 1.5-5.6 % with a tenth; run to run noise ~0.5 %).
 BOUNDED_TIME_SHARE = 0.1
+#: ... with the root LP's reduced costs (above the DP's range, no binding seats, where SCIP and HiGHS
+#: are installed): their second bound set proves where the matrix's alone gave up (Dumitrescu
+#: prob20e, prob25e, Euclidean N=24), in 5-30 s (results/exact/README.md section 5c).
+BOUNDED_REDUCED_SHARE = 0.5
+#: The root LP for those reduced costs (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`)
+#: gets this share of the time left, at most :data:`ROOT_LP_SECONDS` (it converged in 0.2-2.8 s at
+#: N=20-25; unconverged, its bound still holds).
+ROOT_LP_SHARE = 0.1
+ROOT_LP_SECONDS = 10.0
+#: ... above this N (within the plain DP's range its quick tables suffice).
+REDUCED_COSTS_USERS = DEFAULT_MAX_USERS
 #: ... above the DP's range under binding seats, the share of the time left: there branch-and-cut's
 #: capacity cuts are weak (Euclidean N=15-20, K=2-4: gaps 5.7-8.8 % after 60 s, results/seats
 #: section 2) while the seat-aware bounded DP proves (7 of 8 at N=20; one needed 51 M labels, over
@@ -331,16 +346,23 @@ class ExactSolver(Solver):
             lefts = [v for v in (None if time_limit is None else time_limit - (now - t0),
                                  None if o.time_limit is None else o.time_limit - (now - t1)) if v is not None]
             seats = seats_bind(instance.capacity, n)
+            left = min(lefts) if lefts else None
+            reduced, lp = self._reduced_costs(instance, layer, seed, left)
+            if lp is not None and left is not None:
+                left -= lp["seconds"]
+            share = BOUNDED_SEATS_SHARE if seats else BOUNDED_REDUCED_SHARE if reduced else BOUNDED_TIME_SHARE
             budget = bounded_budget(n)
-            seconds = bounded_seconds(n, min(lefts) if lefts else None,
-                                      BOUNDED_SEATS_SHARE if seats else BOUNDED_TIME_SHARE)
+            seconds = bounded_seconds(n, left, share)
             tb = time.perf_counter()
             gap = None if n <= BOUNDED_GAP_USERS or seats else BOUNDED_MAX_ROOT_GAP
             try:
-                return self._solve_bounded(instance, layer, t0, t1, seed, budget, gap, seconds)
+                out = self._solve_bounded(instance, layer, t0, t1, seed, budget, gap, seconds, reduced)
+                if lp is not None:
+                    out.stats["root_lp"] = lp
+                return out
             except LabelBudgetExceeded as e:
                 tried = {"max_generated": budget, "time_limit_s": seconds, "seconds": time.perf_counter() - tb,
-                         "note": str(e)}
+                         "note": str(e), **({"root_lp": lp} if lp is not None else {})}
                 start = e.tour
         out = self._solve_after_bounded(instance, layer, t0, t1, seed, time_limit, tried is not None, start)
         if tried is not None:
@@ -371,14 +393,36 @@ class ExactSolver(Solver):
             return out
         return self._solve_bc(instance, layer, t0, t1, seed, time_limit, start=start)
 
+    def _reduced_costs(self, instance: Instance, layer: PathLayer, seed: int,
+                       left: float | None) -> tuple[ReducedCosts | None, dict[str, Any] | None]:
+        """auto, above the DP's range without binding seats: the root LP's reduced costs for the
+        bounded DP (:data:`ROOT_LP_SHARE` of the time ``left``, at most :data:`ROOT_LP_SECONDS`) and
+        what it did; ``(None, None)`` where it does not apply or its packages are missing."""
+        n = instance.n_users
+        if n <= REDUCED_COSTS_USERS or seats_bind(instance.capacity, n) or not (
+                module_available("pyscipopt") and module_available("highspy")):
+            return None, None
+        from lavp_bench.algorithms.branch_cut import root_reduced_costs  # SCIP and HiGHS: the [mip] extra
+
+        t = time.perf_counter()
+        limit = ROOT_LP_SECONDS if left is None else max(0.1, min(ROOT_LP_SECONDS, ROOT_LP_SHARE * left))
+        try:
+            reduced, _, info = root_reduced_costs(layer.dist, n, time_limit=limit, capacity=instance.capacity,
+                                                  seed=seed)
+        except (RuntimeError, ValueError) as e:  # no LP in time, or no sequence of finite cost: without it
+            return None, {"note": str(e), "seconds": time.perf_counter() - t}
+        return reduced, {**info, "seconds": time.perf_counter() - t, "time_limit_s": limit}
+
     def _solve_bounded(self, instance: Instance, layer: PathLayer, t0: float, t1: float, seed: int,
-                       budget: int, max_root_gap: float | None = None, seconds: float | None = None) -> SolverOutput:
+                       budget: int, max_root_gap: float | None = None, seconds: float | None = None,
+                       reduced: ReducedCosts | None = None) -> SolverOutput:
         """The bounded DP (exact, proven; capacity included) within ``budget`` labels, ``seconds``
-        and ``max_root_gap``; raises :class:`LabelBudgetExceeded` beyond them."""
+        and ``max_root_gap``, with the root LP's ``reduced`` costs where given; raises
+        :class:`LabelBudgetExceeded` beyond them."""
         try:
             cost, seq, found = solve_sequence_bounded(layer.dist, instance.n_users, capacity=instance.capacity,
                                                       max_generated=budget, max_root_gap=max_root_gap,
-                                                      time_limit=seconds, seed=seed)
+                                                      time_limit=seconds, reduced=reduced, seed=seed)
         except ValueError as e:  # no sequence of finite cost
             return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1)
         return self._proven(instance, layer, t0, t1, seq, cost, {"method": "bounded-dp", **found,

@@ -1,0 +1,131 @@
+"""The root LP's reduced costs as a second bound set of the bounded DP: the Lagrangian inequality
+they stand for holds on every order (with and without seats), the bounded DP keeps the DP's
+optimum with them and never generates more labels, bad input is refused, and ``auto`` uses them
+above the DP's range only without binding seats."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from lavp_bench.algorithms.bounded_dp import ReducedCosts, capacity_ok, solve_sequence_bounded
+from lavp_bench.algorithms.branch_cut import root_reduced_costs
+from lavp_bench.algorithms.paths import shortest_paths
+from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
+from lavp_bench.model.instance import parse_instance
+from lavp_bench.sets.euclidean import draw_euclidean
+from lavp_bench.solvers.exact import ExactSolver
+
+pytest.importorskip("highspy")
+pytest.importorskip("pyscipopt")
+
+
+def _matrix(kind: str, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    s = 2 * n + 2
+    if kind == "euclid":
+        return draw_euclidean(n, seed, size=100)
+    d = rng.integers(0, 20, (s, s)).astype(float)  # asymmetric, zero arcs, no triangle inequality
+    if kind == "classic":  # arcs into and out of CP cost 0 (the Grubhub files)
+        d[:, -1] = 0.0
+        d[-1, :] = 0.0
+    if kind == "holes":
+        d[rng.random((s, s)) < 0.15] = np.inf
+    return d
+
+
+def _orders(n: int):
+    for perm in itertools.permutations(range(1, 2 * n + 1)):
+        seq = [0, *perm, 2 * n + 1]
+        if is_valid_sequence(seq, n):
+            yield seq
+
+
+@pytest.mark.parametrize("kind,n,seed,capacity", [
+    (kind, n, seed, cap) for kind in ("euclid", "asym", "classic", "holes") for n, seed in ((3, 0), (4, 1))
+    for cap in (None, 2)])
+def test_every_order_costs_at_least_the_bound_plus_its_reduced_costs(kind, n, seed, capacity):
+    """``cost(seq) >= bound + sum of reduced costs over seq's arcs`` for every order within the
+    seats (the LP's cuts are valid for each), the reduced costs are >= 0, and the bound is at most
+    the optimum."""
+    d = _matrix(kind, n, seed)
+    try:
+        opt, _ = solve_sequence_dp(d, n, capacity=capacity)
+    except ValueError:
+        pytest.skip("no finite sequence on this draw")
+    red, tour, info = root_reduced_costs(d, n, time_limit=30.0, capacity=capacity)
+    r = red.reduced
+    assert (r[np.isfinite(r)] >= 0).all() and red.bound <= opt + 1e-9 and info["converged"]
+    assert is_valid_sequence(tour, n) and capacity_ok(tour, n, capacity)
+    for seq in _orders(n):
+        cost = sequence_cost(d, seq)
+        if np.isfinite(cost) and capacity_ok(seq, n, capacity):
+            assert cost >= red.bound + r[seq[:-1], seq[1:]].sum() - 1e-9, seq
+
+
+@pytest.mark.parametrize("kind,n,seed", [(k, n, s) for k in ("euclid", "asym", "classic", "holes")
+                                         for n in (5, 7) for s in (0, 1)])
+def test_bounded_dp_with_reduced_costs_keeps_the_optimum_and_prunes_more(kind, n, seed):
+    """With the reduced costs the bounded DP returns the DP's optimum (with and without seats,
+    from its own tour and from a bound equal to the optimum), generates no more labels than
+    without them and its root bound is at least as high."""
+    d = _matrix(kind, n, seed)
+    for capacity in (None, 2):
+        try:
+            opt, _ = solve_sequence_dp(d, n, capacity=capacity)
+        except ValueError:
+            continue
+        red, _, _ = root_reduced_costs(d, n, time_limit=30.0, capacity=capacity)
+        for ub in (None, opt):
+            plain = solve_sequence_bounded(d, n, capacity=capacity, upper_bound=ub, table_users=3)
+            cost, seq, stats = solve_sequence_bounded(d, n, capacity=capacity, upper_bound=ub, table_users=3,
+                                                      reduced=red)
+            assert cost == pytest.approx(opt, rel=1e-12, abs=1e-9) and sequence_cost(d, seq) == cost
+            assert is_valid_sequence(seq, n) and capacity_ok(seq, n, capacity)
+            assert stats["generated"] <= plain[2]["generated"]
+            assert plain[2]["root_bound"] - 1e-9 <= stats["root_bound"] <= opt + 1e-9
+            assert stats["reduced_bound"] == red.bound and stats["tables"] == 2 * plain[2]["tables"]
+
+
+def test_reduced_costs_cut_the_labels():
+    """On a Euclidean draw of 12 users with small tables the reduced costs cut the labels by more
+    than half (786,202 to 141,149 when written)."""
+    d = draw_euclidean(12, 2, size=100)
+    red, _, _ = root_reduced_costs(d, 12, time_limit=30.0)
+    plain = solve_sequence_bounded(d, 12, table_users=4)[2]["generated"]
+    with_lp = solve_sequence_bounded(d, 12, table_users=4, reduced=red)[2]["generated"]
+    assert with_lp < 0.5 * plain, (with_lp, plain)
+
+
+def test_bad_reduced_costs_are_refused():
+    d = _matrix("euclid", 3, 0)
+    for bad in (ReducedCosts(0.0, np.zeros((4, 4))), ReducedCosts(0.0, -np.ones(d.shape)),
+                ReducedCosts(float("nan"), np.zeros(d.shape)), ReducedCosts(0.0, np.full(d.shape, np.nan))):
+        with pytest.raises(ValueError, match="reduced costs"):
+            solve_sequence_bounded(d, 3, reduced=bad)
+
+
+def _instance(n: int, seed: int):
+    costs = np.random.default_rng(seed).integers(1, 30, (2 * n + 2, 2 * n + 2)).astype(float)
+    return parse_instance({"format": "lavp-instance/1", "name": f"rc-{n}-{seed}", "costs": costs.tolist(),
+                           "start": 0, "car_park": 2 * n + 1,
+                           "users": [{"pickup": u, "dropoff": n + u} for u in range(1, n + 1)]})
+
+
+def test_auto_gives_the_bounded_dp_reduced_costs_above_the_dp_range(monkeypatch):
+    """Above REDUCED_COSTS_USERS auto solves the root LP first and hands its reduced costs to the
+    bounded DP (recorded as ``root_lp``), with the DP's optimum; under binding seats it does not
+    (the LP has no seat cuts: its bound is far below a seated optimum)."""
+    monkeypatch.setattr("lavp_bench.solvers.exact.REDUCED_COSTS_USERS", 5)
+    inst = _instance(6, 3)
+    out = ExactSolver().solve(inst, seed=0)
+    opt = solve_sequence_dp(shortest_paths(inst).dist, 6)[0]
+    assert out.stats["method"] == "bounded-dp" and out.proven_optimal
+    assert out.stats["root_lp"]["converged"] and out.stats["reduced_bound"] <= opt + 1e-9
+    assert abs(out.claimed_distance - opt) <= 1e-6
+    seated = ExactSolver().solve(inst.with_capacity(2), seed=0)
+    assert seated.stats["method"] == "bounded-dp" and "root_lp" not in seated.stats
+    monkeypatch.setattr("lavp_bench.solvers.exact.REDUCED_COSTS_USERS", 6)
+    assert "root_lp" not in ExactSolver().solve(inst, seed=0).stats
