@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from exact_root_ablation import machine_line, markdown_table, write_report  # noqa: E402
 
 from lavp_bench.experiments.exact import euclidean_instance  # noqa: E402
+from lavp_bench.harness.warmup import warm_up  # noqa: E402
 from lavp_bench.model.route import check_route  # noqa: E402
 from lavp_bench.solvers.exact import ExactSolver  # noqa: E402
 
@@ -33,7 +34,7 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     commit = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True).stdout.strip()
-    ExactSolver().solve(euclidean_instance(6, 0), seed=0)  # compile the kernels outside the timed runs
+    warm_up(["exact"])  # as the harness does: no timed run loads or compiles a kernel
     head = ["instance", "N", "distance", "bound", "proven", "s", "method", "gap %", "bounded DP"]
     rows, raw = [], []
     for n in map(int, a.users.split(",")):
@@ -47,8 +48,11 @@ def main() -> None:
             bound = chk.distance if out.proven_optimal else out.bound
             gap = 100.0 * (chk.distance - bound) / chk.distance
             bounded = out.stats.get("bounded", {}).get("note", "")
-            note = "proved" if out.stats.get("method") == "bounded-dp" else (
-                "root gap over the cap" if "below the heuristic tour" in bounded else "gave up" if bounded else "")
+            lp = "root_lp" in out.stats or "root_lp" in out.stats.get("bounded", {})
+            note = ("proved" + (" (reduced costs)" if "root_lp" in out.stats else "")
+                    if out.stats.get("method") == "bounded-dp" else
+                    "root gap over the cap" if "below the heuristic tour" in bounded else
+                    "gave up" + (" (reduced costs too)" if lp else "") if bounded else "")
             raw.append({"instance": f"euclid-{n}-s{seed}", "n": n, "distance": chk.distance, "bound": bound,
                         "proven": bool(out.proven_optimal), "seconds": s, "method": out.stats.get("method"),
                         "bounded": bounded})
@@ -62,8 +66,8 @@ def main() -> None:
              f"{len(proven)} of {len(raw)} proven"
              + (f" ({min(r['seconds'] for r in proven):.1f}-{max(r['seconds'] for r in proven):.1f} s)" if proven else "")
              + "; gap % = 100 (distance - certified bound) / distance; `bounded DP`: what the bounded DP did "
-             "before branch-and-cut (proved; gave up at its time or label budget; skipped, its root gap over "
-             "`BOUNDED_MAX_ROOT_GAP`).\n",
+             "before branch-and-cut (proved, with the root LP's reduced costs or in its quick attempt without; "
+             "gave up at its time or label budget; skipped, its root gap over `BOUNDED_MAX_ROOT_GAP`).\n",
              *markdown_table(head, rows)]
     write_report(a.out, "\n".join(lines) + "\n", raw)
 

@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from exact_root_ablation import DUMITRESCU, machine_line, markdown_table, write_report  # noqa: E402
 
+from lavp_bench.harness.warmup import warm_up  # noqa: E402
 from lavp_bench.model.route import check_route  # noqa: E402
 from lavp_bench.model.solver import parse_spec  # noqa: E402
 from lavp_bench.sets.pdtsp import read_pdtsp  # noqa: E402
@@ -40,6 +41,7 @@ def main() -> None:
     head = ["instance", "N", "BKS", "distance", "bound", "proven", "s", "root bound", "root gap %", "gap %", "nodes"]
     rows, raw = [], []
     solver = parse_spec(f"exact:method={a.method},time_limit={a.time_limit:g}").build()
+    warm_up(["exact"])  # as the harness does: no timed run loads or compiles a kernel
     for name in names:
         inst = read_pdtsp(DUMITRESCU / f"{name}.txt")
         n, bks = inst.n_users, inst.best_known.cost if inst.best_known else None

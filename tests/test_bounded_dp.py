@@ -13,8 +13,8 @@ from lavp_bench.algorithms.bounded_dp import (
     BoundsTooWeak,
     LabelBudgetExceeded,
     _arc_bounds,
+    _down32,
     _root_bound,
-    _round_down,
     _tables,
     capacity_ok,
     closure,
@@ -282,8 +282,7 @@ def test_tables_round_down_to_float32():
     """The tables are stored as the largest float32 at most each float64 value (admissible), and
     no larger float32 is: integral costs stay exact, inf stays inf."""
     x = np.array([[0.1, 1 / 3, 7.0, 16777217.0], [np.inf, 1e-40, -0.1, 123456.789]])
-    out = np.empty(x.shape, np.float32)
-    _round_down(x, out)
+    out = np.array([[_down32(v) for v in r] for r in x], np.float32)
     assert (out.astype(np.float64) <= x).all() and out[0, 2] == 7.0 and out[1, 0] == np.inf
     up = np.nextafter(out[np.isfinite(x)], np.float32(np.inf)).astype(np.float64)
     assert (up > x[np.isfinite(x)]).all()

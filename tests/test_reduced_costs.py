@@ -114,18 +114,43 @@ def _instance(n: int, seed: int):
                            "users": [{"pickup": u, "dropoff": n + u} for u in range(1, n + 1)]})
 
 
-def test_auto_gives_the_bounded_dp_reduced_costs_above_the_dp_range(monkeypatch):
-    """Above REDUCED_COSTS_USERS auto solves the root LP first and hands its reduced costs to the
+def test_auto_gives_the_bounded_dp_reduced_costs_above_reduced_users(monkeypatch):
+    """Above ``reduced_users`` auto solves the root LP first and hands its reduced costs to the
     bounded DP (recorded as ``root_lp``), with the DP's optimum; under binding seats it does not
-    (the LP has no seat cuts: its bound is far below a seated optimum)."""
-    monkeypatch.setattr("lavp_bench.solvers.exact.REDUCED_COSTS_USERS", 5)
+    (the LP has no seat cuts: its bound is far below a seated optimum), nor at or below
+    ``reduced_users`` (default: the DP's range)."""
     inst = _instance(6, 3)
-    out = ExactSolver().solve(inst, seed=0)
     opt = solve_sequence_dp(shortest_paths(inst).dist, 6)[0]
-    assert out.stats["method"] == "bounded-dp" and out.proven_optimal
+    out = ExactSolver(reduced_users=5).solve(inst, seed=0)
+    assert out.stats["method"] == "bounded-dp" and out.proven_optimal and "bounded" not in out.stats
     assert out.stats["root_lp"]["converged"] and out.stats["reduced_bound"] <= opt + 1e-9
     assert abs(out.claimed_distance - opt) <= 1e-6
-    seated = ExactSolver().solve(inst.with_capacity(2), seed=0)
+    seated = ExactSolver(reduced_users=5).solve(inst.with_capacity(2), seed=0)
     assert seated.stats["method"] == "bounded-dp" and "root_lp" not in seated.stats
-    monkeypatch.setattr("lavp_bench.solvers.exact.REDUCED_COSTS_USERS", 6)
     assert "root_lp" not in ExactSolver().solve(inst, seed=0).stats
+
+
+def test_auto_above_the_dp_range_tries_quick_then_reduced(monkeypatch):
+    """Above the DP's range auto first tries the plain bounded DP within QUICK_BOUNDED_LABELS, then
+    the LP's reduced costs (its attempt recorded under ``bounded``), then branch-and-cut."""
+    monkeypatch.setattr("lavp_bench.solvers.exact.DEFAULT_MAX_USERS", 5)
+    monkeypatch.setattr("lavp_bench.solvers.exact.QUICK_BOUNDED_LABELS", 1)
+    inst = _instance(6, 3)
+    opt = solve_sequence_dp(shortest_paths(inst).dist, 6)[0]
+    out = ExactSolver(reduced_users=5, dp_users=3, race_users=3).solve(inst, seed=0)
+    assert out.stats["method"] == "bounded-dp" and "root_lp" in out.stats and out.proven_optimal
+    assert out.stats["bounded"]["max_generated"] == 1 and "labels" in out.stats["bounded"]["note"]
+    monkeypatch.setattr("lavp_bench.solvers.exact.bounded_budget", lambda n: 1)
+    out = ExactSolver(reduced_users=5, dp_users=3, race_users=3).solve(inst, seed=0)
+    assert out.stats["method"] == "branch-and-cut" and out.proven_optimal
+    assert "root_lp" in out.stats["bounded"] and out.stats["bounded"]["quick"]["max_generated"] == 1
+    assert abs(out.claimed_distance - opt) <= 1e-6
+
+
+def test_warm_up_loads_the_reduced_cost_kernels():
+    """The harness's one-user warm-up of exact runs the root LP and the two-set kernel."""
+    from lavp_bench.harness.warmup import _tiny
+    from lavp_bench.model.solver import parse_spec
+
+    out = parse_spec(f"exact:{ExactSolver.warmup}").build().solve(_tiny(), seed=0)
+    assert out.proven_optimal and "root_lp" in out.stats and out.stats["tables"] == 2

@@ -169,11 +169,23 @@ def _arc_bounds(d: np.ndarray, n: int, capacity: int | None = None) -> tuple[np.
 
 
 @njit(cache=True)
+def _down32(x):  # pragma: no cover - compiled
+    """The largest float32 at most ``x`` (float64)."""
+    v = np.float32(x)
+    if v > x:
+        v = np.nextafter(v, np.float32(-np.inf))
+    return v
+
+
+@njit(cache=True)
 def _completion_table(dct, n, users, r, cap, h):  # pragma: no cover - compiled
-    """Fills ``h`` (``(3^r, 2N+2)``, all ``inf`` on entry) with h[s, j], the cheapest completion on
-    the closure (given transposed, ``dct[t, j] = dc[j, t]``) from spot ``j`` over the sub-instance ``users`` (statuses ``s`` in base 3 over their
-    positions) to CP, never more than ``cap`` of them on board (the full route's completion keeps
-    within ``cap`` seats, so its restriction to these users does too: still a relaxation)."""
+    """Fills ``h`` (float32 ``(3^r, 2N+2)``) with h[s, j], the cheapest completion on the closure
+    (given transposed, ``dct[t, j] = dc[j, t]``) from spot ``j`` over the sub-instance ``users``
+    (statuses ``s`` in base 3 over their positions) to CP, never more than ``cap`` of them on board
+    (the full route's completion keeps within ``cap`` seats, so its restriction to these users does
+    too: still a relaxation). Each row is found in float64 and stored rounded down
+    (:func:`_down32`), so every entry, built on rounded-down entries, stays at most the true value;
+    rows over the seats stay ``inf`` (no route reaches them and no label reads them)."""
     size, cp = 2 * n + 2, 2 * n + 1
     states = 3 ** r
     pw = np.empty(r, np.int64)
@@ -181,16 +193,19 @@ def _completion_table(dct, n, users, r, cap, h):  # pragma: no cover - compiled
     for i in range(r):
         pw[i] = p
         p *= 3
-    h[states - 1, :] = dct[cp, :]
+    row = np.empty(size)
+    for j in range(size):
+        h[states - 1, j] = _down32(dct[cp, j])
     for s in range(states - 2, -1, -1):
-        row = h[s]
         onboard = 0
         x = s
         for i in range(r):
             onboard += x % 3 == 1
             x //= 3
-        if onboard > cap:  # over the seats: no route reaches it and no label reads it
+        if onboard > cap:
+            h[s, :] = np.inf
             continue
+        row[:] = np.inf
         x = s
         for i in range(r):
             sti = x % 3
@@ -198,12 +213,12 @@ def _completion_table(dct, n, users, r, cap, h):  # pragma: no cover - compiled
             if sti == 2 or (sti == 0 and onboard >= cap):
                 continue
             t = 1 + users[i] if sti == 0 else 1 + n + users[i]
-            val = h[s + pw[i], t]
+            val = np.float64(h[s + pw[i], t])
             col = dct[t]
             for j in range(size):
-                c = col[j] + val
-                if c < row[j]:
-                    row[j] = c
+                row[j] = min(row[j], col[j] + val)
+        for j in range(size):
+            h[s, j] = _down32(row[j])
 
 
 @njit(cache=True)
@@ -511,17 +526,6 @@ def _detours(dc: np.ndarray, n: int, capacity: int | None = None) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
-def _round_down(x, out):  # pragma: no cover - compiled
-    """``out`` (float32) = the largest float32 at most ``x`` (float64), entry by entry."""
-    for i in range(x.shape[0]):
-        for j in range(x.shape[1]):
-            v = np.float32(x[i, j])
-            if v > x[i, j]:
-                v = np.nextafter(v, np.float32(-np.inf))
-            out[i, j] = v
-
-
 def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = None,
             capacity: int | None = None) -> tuple[np.ndarray, ...]:
     """Sub-instance completion tables, each leaving out ``N - table_users`` users spread evenly over
@@ -555,7 +559,6 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     dct = np.ascontiguousarray(dc.T)
     # float32, rounded down: half the memory and cache misses of float64, and still admissible
     tabs = np.empty((len(blocks), 3 ** r, 2 * n + 2), np.float32)
-    work = np.empty((3 ** r, 2 * n + 2))
     tpos = np.full((len(blocks), n), -1, np.int64)
     tadd = np.zeros((len(blocks), n, 3))
     for t, block in enumerate(blocks):
@@ -563,9 +566,7 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
         tpos[t, users] = np.arange(r)
         for u in block:
             tadd[t, u] = det[u]
-        work.fill(np.inf)
-        _completion_table(dct, n, users, r, r if capacity is None else min(int(capacity), r), work)
-        _round_down(work, tabs[t])
+        _completion_table(dct, n, users, r, r if capacity is None else min(int(capacity), r), tabs[t])
     tpw = np.tile(3 ** np.arange(r, dtype=np.int64), (len(blocks), 1))
     return tabs, tpos, tpw, tadd
 

@@ -690,7 +690,7 @@ def root_reduced_costs(dist: np.ndarray, n_users: int, *, time_limit: float, cap
         raise RuntimeError(f"no root LP solved within {time_limit:g} s")
     reduced = np.full((solver.nv, solver.nv), np.inf)
     reduced[solver.tail, solver.head] = np.maximum(root.reduced, 0.0)
-    bound = _certify(root.raw, False, solver.slack)
+    bound = float(_certify(root.raw, False, solver.slack))
     info = {"bound": bound, "converged": root.converged, "rounds": root.rounds, "rows": len(root.rows),
             "seconds": time.perf_counter() - t0}
     return ReducedCosts(bound, reduced), [int(v) for v in best], info

@@ -89,7 +89,8 @@ from lavp_bench.model.solver import Solver, SolverOutput, module_available, pars
 
 __all__ = ["ExactSolver", "ExactOptions", "walk_for_sequence", "stops_for_sequence", "solve_by_sequence", "routing_warm_start", "in_arc_bound",
            "dp_time_estimate", "bounded_budget", "bounded_seconds", "AUTO_DP_USERS", "AUTO_RACE_USERS", "AUTO_BOUNDED_USERS", "RACE_SHARE",
-           "BOUNDED_SHARE", "BOUNDED_TIME_SHARE", "BOUNDED_REDUCED_SHARE", "REDUCED_COSTS_USERS", "BOUNDED_SEATS_SHARE", "BOUNDED_MAX_GENERATED", "BOUNDED_MAX_ROOT_GAP", "BOUNDED_GAP_USERS",
+           "BOUNDED_SHARE", "BOUNDED_TIME_SHARE", "BOUNDED_REDUCED_SHARE", "REDUCED_COSTS_USERS", "QUICK_BOUNDED_LABELS",
+           "QUICK_ROOT_GAP", "BOUNDED_SEATS_SHARE", "BOUNDED_MAX_GENERATED", "BOUNDED_MAX_ROOT_GAP", "BOUNDED_GAP_USERS",
            "ONE_SEAT_BC_USERS", "METHODS"]
 
 
@@ -158,8 +159,13 @@ BOUNDED_REDUCED_SHARE = 0.5
 #: N=20-25; unconverged, its bound still holds).
 ROOT_LP_SHARE = 0.1
 ROOT_LP_SECONDS = 10.0
-#: ... above this N (within the plain DP's range its quick tables suffice).
+#: ... above this N (``reduced_users``; within the plain DP's range its quick tables suffice).
 REDUCED_COSTS_USERS = DEFAULT_MAX_USERS
+#: Before the root LP, a plain bounded DP within this many labels and this root gap: the easy cases
+#: need no LP (Dumitrescu prob20a-d, Euclidean N=20 seed 0: root gaps 9.2-13.4 %, 0.4-3.4 M labels,
+#: 0.4-0.9 s), and where it gives up it has cost about a second (its tour and tables).
+QUICK_BOUNDED_LABELS = 5_000_000
+QUICK_ROOT_GAP = 0.14
 #: ... above the DP's range under binding seats, the share of the time left: there branch-and-cut's
 #: capacity cuts are weak (Euclidean N=15-20, K=2-4: gaps 5.7-8.8 % after 60 s, results/seats
 #: section 2) while the seat-aware bounded DP proves (7 of 8 at N=20; one needed 51 M labels, over
@@ -211,6 +217,9 @@ class ExactOptions:
     bounded_users: int = field(default=AUTO_BOUNDED_USERS, metadata={
         "help": "method=auto: try the bounded DP first up to this N (its label budget: a quarter of the "
                 "DP's time within the DP's range; if it runs out, the DP, else branch-and-cut); 0: never"})
+    reduced_users: int = field(default=REDUCED_COSTS_USERS, metadata={
+        "help": "method=auto: above this N (no binding seats) the bounded DP also bounds by the root LP's "
+                "reduced costs (above 15 after a quick attempt without them)"})
     max_users: int | None = field(default=None, metadata={
         "help": "largest N exact runs on (above it the run is skipped); none: 15 for method=dp "
                 "(3^N states; N=15 ~30 s, ~1 GB), unlimited otherwise"})
@@ -230,7 +239,7 @@ class ExactOptions:
                 "(rounding may misorder near-ties; the bound then allows for it)"})
 
     def __post_init__(self) -> None:
-        for name in ("max_users", "dp_users", "race_users", "bounded_users"):
+        for name in ("max_users", "dp_users", "race_users", "bounded_users", "reduced_users"):
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
                 raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
@@ -277,7 +286,7 @@ class ExactSolver(Solver):
     seats = True  # the DP prunes over-capacity states, branch-and-cut has capacity cuts
     reference = True
     Options = ExactOptions
-    warmup = ""
+    warmup = "reduced_users=0"  # its one-user run loads the root LP's and both bound sets' kernels too
     regression_specs = ("",)
     colour = "#000000"
     marks_optimum = True
@@ -342,28 +351,38 @@ class ExactSolver(Solver):
         # auto: the bounded DP first, within a label budget (capacity included)
         one_seat = instance.capacity == 1 and n > ONE_SEAT_BC_USERS and self._method(instance) != "dp"
         if o.tries_bounded(n) and not one_seat:
-            now = time.perf_counter()
-            lefts = [v for v in (None if time_limit is None else time_limit - (now - t0),
-                                 None if o.time_limit is None else o.time_limit - (now - t1)) if v is not None]
             seats = seats_bind(instance.capacity, n)
-            left = min(lefts) if lefts else None
-            reduced, lp = self._reduced_costs(instance, layer, seed, left)
-            if lp is not None and left is not None:
-                left -= lp["seconds"]
-            share = BOUNDED_SEATS_SHARE if seats else BOUNDED_REDUCED_SHARE if reduced else BOUNDED_TIME_SHARE
-            budget = bounded_budget(n)
-            seconds = bounded_seconds(n, left, share)
-            tb = time.perf_counter()
-            gap = None if n <= BOUNDED_GAP_USERS or seats else BOUNDED_MAX_ROOT_GAP
-            try:
-                out = self._solve_bounded(instance, layer, t0, t1, seed, budget, gap, seconds, reduced)
-                if lp is not None:
-                    out.stats["root_lp"] = lp
-                return out
-            except LabelBudgetExceeded as e:
-                tried = {"max_generated": budget, "time_limit_s": seconds, "seconds": time.perf_counter() - tb,
-                         "note": str(e), **({"root_lp": lp} if lp is not None else {})}
-                start = e.tour
+            # with reduced costs above the DP's range: a quick plain attempt first (the easy cases
+            # need no LP), then the LP's
+            stages = ((["quick"] if n > DEFAULT_MAX_USERS else []) + ["reduced"] if self._takes_reduced(instance)
+                      else ["plain"])
+            for stage in stages:
+                now = time.perf_counter()
+                lefts = [v for v in (None if time_limit is None else time_limit - (now - t0),
+                                     None if o.time_limit is None else o.time_limit - (now - t1)) if v is not None]
+                left = min(lefts) if lefts else None
+                reduced, lp = self._reduced_costs(instance, layer, seed, left) if stage == "reduced" else (None, None)
+                if lp is not None and left is not None:
+                    left -= lp["seconds"]
+                share = (BOUNDED_SEATS_SHARE if seats else BOUNDED_REDUCED_SHARE if reduced is not None
+                         else BOUNDED_TIME_SHARE)
+                budget = QUICK_BOUNDED_LABELS if stage == "quick" else bounded_budget(n)
+                seconds = bounded_seconds(n, left, share)
+                gap = (QUICK_ROOT_GAP if stage == "quick" else
+                       None if n <= BOUNDED_GAP_USERS or seats else BOUNDED_MAX_ROOT_GAP)
+                tb = time.perf_counter()
+                try:
+                    out = self._solve_bounded(instance, layer, t0, t1, seed, budget, gap, seconds, reduced)
+                    if lp is not None:
+                        out.stats["root_lp"] = lp
+                    if tried is not None:
+                        out.stats["bounded"] = tried
+                    return out
+                except LabelBudgetExceeded as e:
+                    tried = {"max_generated": budget, "time_limit_s": seconds, "seconds": time.perf_counter() - tb,
+                             "note": str(e), **({"root_lp": lp} if lp is not None else {}),
+                             **({"quick": tried} if tried is not None else {})}
+                    start = e.tour
         out = self._solve_after_bounded(instance, layer, t0, t1, seed, time_limit, tried is not None, start)
         if tried is not None:
             out.stats["bounded"] = tried
@@ -393,15 +412,19 @@ class ExactSolver(Solver):
             return out
         return self._solve_bc(instance, layer, t0, t1, seed, time_limit, start=start)
 
-    def _reduced_costs(self, instance: Instance, layer: PathLayer, seed: int,
-                       left: float | None) -> tuple[ReducedCosts | None, dict[str, Any] | None]:
-        """auto, above the DP's range without binding seats: the root LP's reduced costs for the
-        bounded DP (:data:`ROOT_LP_SHARE` of the time ``left``, at most :data:`ROOT_LP_SECONDS`) and
-        what it did; ``(None, None)`` where it does not apply or its packages are missing."""
+    def _takes_reduced(self, instance: Instance) -> bool:
+        """auto: whether the bounded DP gets the root LP's reduced costs (above ``reduced_users``
+        without binding seats, where SCIP and HiGHS are installed)."""
         n = instance.n_users
-        if n <= REDUCED_COSTS_USERS or seats_bind(instance.capacity, n) or not (
-                module_available("pyscipopt") and module_available("highspy")):
-            return None, None
+        return (n > self.options.reduced_users and not seats_bind(instance.capacity, n)
+                and module_available("pyscipopt") and module_available("highspy"))
+
+    def _reduced_costs(self, instance: Instance, layer: PathLayer, seed: int,
+                       left: float | None) -> tuple[ReducedCosts | None, dict[str, Any]]:
+        """The root LP's reduced costs for the bounded DP (:data:`ROOT_LP_SHARE` of the time
+        ``left``, at most :data:`ROOT_LP_SECONDS`) and what it did; None (and why) where no LP was
+        solved in time."""
+        n = instance.n_users
         from lavp_bench.algorithms.branch_cut import root_reduced_costs  # SCIP and HiGHS: the [mip] extra
 
         t = time.perf_counter()
