@@ -292,3 +292,5 @@ def test_default_table_users_grow_with_n_and_seats():
     assert [default_table_users(n) for n in (5, 15, 16, 21, 22, 30)] == [10, 10, 11, 11, 12, 12]
     assert default_table_users(16, 2) == default_table_users(20, 4) == 12 == default_table_users(22, 2)
     assert default_table_users(20, 20) == 11  # seats that cannot bind change nothing
+    # with the root LP's reduced costs: 12 above the DP's range, 13 from REDUCED_WIDE_TABLE_USERS
+    assert [default_table_users(n, reduced=True) for n in (15, 16, 23, 24, 25)] == [10, 12, 12, 13, 13]

@@ -73,6 +73,10 @@ DEFAULT_TABLE_USERS = 10
 #: 19-27 M labels against 55-138 M with 11 users (2.8-2.9 s against 4.3-8.9 s); N=20-21: about as
 #: many labels, ~1 s more to fill (``results/exact`` section 5b).
 WIDE_TABLE_USERS = 22
+#: From this N, with reduced costs, 13 users per table: their 6 tables take ~8 s to fill (~2 GB at
+#: N=25) but cut the labels 3-5x (prob25e 55 M against 132 M with 12, Euclidean N=24 seed 1 47 M
+#: against 242 M: 17.1 and 13.5 s to proof against ~20 and ~27 s).
+REDUCED_WIDE_TABLE_USERS = 24
 #: Most completion tables (each ~0.05 s to fill at 10 users, N=15, on the project's box); under
 #: seats that bind more per order of the users (:func:`_tables`): there the bounds are weaker and
 #: more tables halve the labels (Euclidean N=20, K=2-4, 12 users each, against 3 tables). Memory:
@@ -582,9 +586,12 @@ def default_table_users(n: int, capacity: int | None = None, reduced: bool = Fal
     """Users per completion table for ``n`` users: :data:`DEFAULT_TABLE_USERS` up to N=15, one
     more above, where the tables pay for their ~3x cost, and one more again under binding seats,
     where the bounds are weaker, from :data:`WIDE_TABLE_USERS` users on, or with ``reduced`` costs
-    (their tables see more: prob20e 23 M labels with 12 users, 62 M with 11)."""
+    (their tables see more: prob20e 23 M labels with 12 users, 62 M with 11); with them from
+    :data:`REDUCED_WIDE_TABLE_USERS` on, one more still."""
     if n <= DEFAULT_MAX_USERS:  # the plain DP's range
         return DEFAULT_TABLE_USERS
+    if reduced and n >= REDUCED_WIDE_TABLE_USERS:
+        return DEFAULT_TABLE_USERS + 3
     return DEFAULT_TABLE_USERS + 1 + (seats_bind(capacity, n) or n >= WIDE_TABLE_USERS or reduced)
 
 
