@@ -7,7 +7,7 @@ import pytest
 from helpers import make_grid, make_matrix
 
 from lavp_bench.harness.sweep import solve
-from lavp_bench.harness.warmup import warmup_spec
+from lavp_bench.harness.warmup import warmup_specs
 from lavp_bench.model.solver import get_solver_class, parse_spec, solver_names
 from lavp_bench.reports.regression import parse_tolerance
 
@@ -21,7 +21,7 @@ OPTIMUM = {"every-grid": 6 + 3 * 2 ** 0.5, "every-matrix": 6.0}
 def cheap_spec(name: str) -> str:
     """The solver's warm-up spec (a cheap run by its own account), else its first regression spec."""
     cls = get_solver_class(name)
-    spec = warmup_spec(name)
+    spec = next(iter(warmup_specs(name)), None)
     if spec is None and cls.regression_specs:
         spec = f"{name}:{cls.regression_specs[0]}"
     return spec or name

@@ -152,5 +152,5 @@ def test_warm_up_loads_the_reduced_cost_kernels():
     from lavp_bench.harness.warmup import _tiny
     from lavp_bench.model.solver import parse_spec
 
-    out = parse_spec(f"exact:{ExactSolver.warmup}").build().solve(_tiny(), seed=0)
+    out = parse_spec(f"exact:{ExactSolver.warmup[-1]}").build().solve(_tiny(), seed=0)
     assert out.proven_optimal and "root_lp" in out.stats and out.stats["tables"] == 2

@@ -60,10 +60,11 @@ def test_sweep_without_main_guard_says_what_to_add(tmp_path, tiny_set):
 
 def test_workers_warm_up_before_ready(tmp_path, tiny_set):
     from lavp_bench.harness import ProcessExecutor, run_sweep
-    from lavp_bench.harness.warmup import warm_up, warmup_spec
+    from lavp_bench.harness.warmup import warm_up, warmup_specs
 
     assert set(warm_up(["random"])) == {"random"} and warm_up(["random"]) == {}  # once per process
-    assert all(warmup_spec(f) for f in ("exact", "dlaco", "ortools")) and warmup_spec("dqn") is None
+    assert all(warmup_specs(f) for f in ("exact", "dlaco", "ortools")) and warmup_specs("dqn") == ()
+    assert warmup_specs("exact") == ("exact", "exact:reduced_users=0")  # both bound-set kernels
     ex = ProcessExecutor(1)
     run_sweep(tiny_set[:2], ["exact"], tmp_path / "r.db", executor=ex, progress=False)
     assert ex.warm_up == ("exact",)  # the families of the sweep

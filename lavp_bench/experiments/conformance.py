@@ -36,7 +36,7 @@ from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import solve_sequence_dp
 from lavp_bench.harness.rows import make_row
 from lavp_bench.harness.tasks import Outcome, RunTask
-from lavp_bench.harness.warmup import warmup_spec
+from lavp_bench.harness.warmup import warmup_specs
 from lavp_bench.harness.workers import ProcessExecutor, check_not_bootstrapping
 from lavp_bench.model.errors import LavpError
 from lavp_bench.model.instance import Instance, parse_instance
@@ -199,7 +199,8 @@ def _declarations(spec: SolverSpec) -> tuple[str, str]:
     label = cls.label(spec.params_str)
     if not (isinstance(label, str) and label.strip()):
         problems.append(f"label({spec.params_str!r}) must be a non-empty string, is {label!r}")
-    for what, options in [("warmup", cls.warmup)] + [("regression_specs", o) for o in cls.regression_specs]:
+    warmups = (cls.warmup,) if cls.warmup is None or isinstance(cls.warmup, str) else tuple(cls.warmup)
+    for what, options in [("warmup", w) for w in warmups] + [("regression_specs", o) for o in cls.regression_specs]:
         if options is None:
             continue
         try:
@@ -215,7 +216,7 @@ def _declarations(spec: SolverSpec) -> tuple[str, str]:
     if problems:
         return "fail", "; ".join(problems)
     flags = ", ".join(f"{f}={getattr(cls, f)}" for f in ("deterministic", "needs_grid", "seats"))
-    return "pass", f"options, label, warm-up ({warmup_spec(spec.name) or 'import only'}) and regression parse; {flags}"
+    return "pass", f"options, label, warm-up ({'; '.join(warmup_specs(spec.name)) or 'import only'}) and regression parse; {flags}"
 
 
 def _solved(row: dict[str, Any], instance: Instance) -> tuple[str, str]:

@@ -17,12 +17,13 @@ from lavp_bench.model.solver import get_solver_class, parse_spec
 _DONE: set[str] = set()
 
 
-def warmup_spec(family: str) -> str | None:
-    """The warm-up spec the solver class declares (``Solver.warmup``), or None: import only."""
+def warmup_specs(family: str) -> tuple[str, ...]:
+    """The warm-up specs the solver class declares (``Solver.warmup``: one options string or several),
+    in order; none: import only."""
     options = get_solver_class(family).warmup
     if options is None:
-        return None
-    return f"{family}:{options}" if options else family
+        return ()
+    return tuple(f"{family}:{o}" if o else family for o in ((options,) if isinstance(options, str) else options))
 
 
 def _tiny() -> Instance:
@@ -59,8 +60,7 @@ def warm_up(families: Iterable[str]) -> dict[str, float]:
         t0 = time.perf_counter()
         try:
             ensure_solver(fam, None)
-            spec = warmup_spec(fam)
-            if spec is not None:
+            for spec in warmup_specs(fam):
                 inst = inst or _tiny()
                 execute(RunTask(inst, parse_spec(spec), 0), None)
         except Exception:

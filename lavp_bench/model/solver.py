@@ -80,7 +80,7 @@ class Solver(ABC):
     about a solver is declared here, with a default, so a plug-in gets all of it:
 
     - what it applies to: ``needs_grid``, ``seats`` and :meth:`skip` (``applies_to`` asks all three);
-    - its warm-up: ``warmup`` (options of a cheap run on a tiny instance, or None: import only);
+    - its warm-up: ``warmup`` (options of one or more cheap runs on a tiny instance, or None: import only);
     - its display label from its options: :meth:`label`;
     - its regression: ``regression_specs`` (the options it runs with in the project's regression
       sweep) and ``regression_tolerance`` (how far its distances may rise against the baseline);
@@ -103,9 +103,10 @@ class Solver(ABC):
     reference: ClassVar[bool] = False  # its runs define the optimum / best-known value of an instance
     resources: ClassVar[dict[str, float]] = {"num_cpus": 1}  # what one run needs (Ray task options)
     #: Options (``key=value,...``; "" = the defaults) of a cheap run on a tiny grid instance that
-    #: touches the same kernels as a real run, solved once per worker before it reports ready so
-    #: compilation and lazy imports are never timed; None: the worker only imports the solver.
-    warmup: ClassVar[str | None] = None
+    #: touches the same kernels as a real run, or a tuple of several such (each solved in turn),
+    #: solved once per worker before it reports ready so compilation and lazy imports are never
+    #: timed; None: the worker only imports the solver.
+    warmup: ClassVar[str | tuple[str, ...] | None] = None
     #: Options of each run of this solver in the regression sweep (``results/baseline/sweep.sh``);
     #: empty: not part of the regression.
     regression_specs: ClassVar[tuple[str, ...]] = ()

@@ -286,7 +286,8 @@ class ExactSolver(Solver):
     seats = True  # the DP prunes over-capacity states, branch-and-cut has capacity cuts
     reference = True
     Options = ExactOptions
-    warmup = "reduced_users=0"  # its one-user run loads the root LP's and both bound sets' kernels too
+    #: the bounded DP with one bound set, then with the root LP's reduced costs (two sets, the LP's kernels)
+    warmup = ("", "reduced_users=0")
     regression_specs = ("",)
     colour = "#000000"
     marks_optimum = True
