@@ -44,8 +44,8 @@ paths that reach it (the matrix's with its predecessor, for the walk back), and 
 either set's cost plus completion bound passes ``UB`` (less the set's constant). Each is a lower
 bound on every sequence through the label, so an optimal sequence's labels still stay; with
 the second set the labels are a subset of those without it. Its root bound is the LP's, or
-above it where the tables add: Dumitrescu N=20-25 and Euclidean N=20-25 start 4-11 % below the
-optimum instead of 10-26 %.
+above it where the tables add: on Dumitrescu N=20 and Euclidean N=20-23 draws 3.3-9.7 % below
+the optimum instead of 9.2-21.0 % (``results/exact`` section 5c).
 """
 
 from __future__ import annotations
@@ -90,8 +90,8 @@ _SEARCH_ITERATIONS = 50
 _SEARCH_ITERATIONS_SEATS = 1000
 #: The matrix's share in the reduced-cost bound set's arc costs (:meth:`ReducedCosts.weighted`): the
 #: LP's reduced costs alone are 0 along the LP's support, so their tables add nothing to its bound;
-#: half and half, the tables see both. Labels to proof (12 users per table): prob20e 23 M at 0.5
-#: against 50 M at 0.4 and 29 M at 0.6, prob25e 177 M against 208 M and 223 M.
+#: half and half, the tables see both. Labels to proof with the reduced set's tables alone (12 users):
+#: prob20e 50 / 35 / 29 M at 0.4 / 0.5 / 0.6, prob25e 208 / 182 / 223 M.
 REDUCED_WEIGHT = 0.5
 _EMPTY = np.int64(-1)
 _CLOCK_EVERY = (1 << 20) - 1  # the kernel reads the clock every 2^20 labels (~0.1 s), where it has a deadline

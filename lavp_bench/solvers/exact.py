@@ -144,9 +144,10 @@ AUTO_BOUNDED_USERS = 25
 #: Within the plain DP's range, the bounded DP's label budget is this share of the plain DP's time
 #: (:func:`bounded_budget`), so a bounded attempt that gives up costs at most about that much extra.
 BOUNDED_SHARE = 0.25
-#: ... above the DP's range (no binding seats), its time limit is this share of the time left
-#: (:func:`bounded_seconds`): where it proves it is quick (Euclidean N=20-23 in 0.6-2.9 s at 60 s,
-#: ``results/exact/auto_euclid_20_25.md``; Dumitrescu N=20 in 0.4-0.9 s), and where it gives up
+#: ... above the DP's range (no binding seats) without the root LP (HiGHS not installed), its time
+#: limit is this share of the time left (:func:`bounded_seconds`), as before the LP (measured at
+#: ``3a41a5b``): where it proves it is quick (Euclidean N=20-23 in 0.6-2.9 s at 60 s; Dumitrescu
+#: N=20 in 0.4-0.9 s), and where it gives up
 #: (Euclidean N=24-25) a quarter of the minute took that time from branch-and-cut for nothing
 #: (certified gaps 2.0-5.9 % after 60 s, against 1.5-5.6 % with a tenth; run to run noise ~0.5 %).
 BOUNDED_TIME_SHARE = 0.1
