@@ -26,10 +26,11 @@ Sequencing methods (option ``method``):
   that gives up costs at most ~1.25x the DP; above it a tenth of the time left, half under binding
   seats (:func:`bounded_seconds`), and at most :data:`BOUNDED_MAX_GENERATED` labels; above it, too, not at all when its root bound lies over
   :data:`BOUNDED_MAX_ROOT_GAP` below its heuristic tour, seats unless they bind). Above the DP's
-  range without binding seats it first solves the root LP (HiGHS, :data:`ROOT_LP_SHARE` of the
-  time) and gives the bounded DP its reduced costs as a second bound set
-  (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`) and :data:`BOUNDED_REDUCED_SHARE`
-  of the time left. If it gives up: the DP within its range
+  range (``reduced_users``) without binding seats that attempt is a quick one
+  (:data:`QUICK_BOUNDED_LABELS`, :data:`QUICK_ROOT_GAP`); then auto solves the root LP (HiGHS,
+  :data:`ROOT_LP_SHARE` of the time) and runs the bounded DP again with its reduced costs as a
+  second bound set (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`) within
+  :data:`BOUNDED_REDUCED_SHARE` of the time left. If it gives up: the DP within its range
   (no race: the bounds were weak), else branch-and-cut with the time left. Without the bounded DP (``bounded_users=0``, ``dtype=float32``,
   or above ``bounded_users``): the DP up to ``dp_users`` users (N=11: ~0.5 s); above that and up
   to ``race_users`` a race: branch-and-cut gets :data:`RACE_SHARE` of the DP's estimated time
