@@ -199,10 +199,8 @@ def _declarations(spec: SolverSpec) -> tuple[str, str]:
     label = cls.label(spec.params_str)
     if not (isinstance(label, str) and label.strip()):
         problems.append(f"label({spec.params_str!r}) must be a non-empty string, is {label!r}")
-    warmups = (cls.warmup,) if cls.warmup is None or isinstance(cls.warmup, str) else tuple(cls.warmup)
-    for what, options in [("warmup", w) for w in warmups] + [("regression_specs", o) for o in cls.regression_specs]:
-        if options is None:
-            continue
+    for what, options in ([("warmup", w) for w in cls.warmup_options()]
+                          + [("regression_specs", o) for o in cls.regression_specs]):
         try:
             parse_spec(f"{spec.name}:{options}" if options else spec.name)
         except LavpError as e:

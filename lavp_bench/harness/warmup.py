@@ -20,10 +20,7 @@ _DONE: set[str] = set()
 def warmup_specs(family: str) -> tuple[str, ...]:
     """The warm-up specs the solver class declares (``Solver.warmup``: one options string or several),
     in order; none: import only."""
-    options = get_solver_class(family).warmup
-    if options is None:
-        return ()
-    return tuple(f"{family}:{o}" if o else family for o in ((options,) if isinstance(options, str) else options))
+    return tuple(f"{family}:{o}" if o else family for o in get_solver_class(family).warmup_options())
 
 
 def _tiny() -> Instance:

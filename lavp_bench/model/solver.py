@@ -144,6 +144,12 @@ class Solver(ABC):
         return [m for m in (cls.requires if modules is None else modules) if not module_available(m)]
 
     @classmethod
+    def warmup_options(cls) -> tuple[str, ...]:
+        """The options of each warm-up run, in order (``warmup`` as a tuple; none: import only)."""
+        w = cls.warmup
+        return () if w is None else (w,) if isinstance(w, str) else tuple(w)
+
+    @classmethod
     def install_hint(cls, modules: Sequence[str]) -> str:
         """The command that installs ``modules``: ``pip install 'lavp-bench[learned]'`` by their extras."""
         extras = sorted({cls.extras[m] for m in modules if m in cls.extras})

@@ -427,14 +427,13 @@ class ExactSolver(Solver):
         """The root LP's reduced costs for the bounded DP (:data:`ROOT_LP_SHARE` of the time
         ``left``, at most :data:`ROOT_LP_SECONDS`) and what it did; None (and why) where no LP was
         solved in time."""
-        n = instance.n_users
         from lavp_bench.algorithms.branch_cut import root_reduced_costs  # SCIP and HiGHS: the [mip] extra
 
         t = time.perf_counter()
         limit = ROOT_LP_SECONDS if left is None else max(0.1, min(ROOT_LP_SECONDS, ROOT_LP_SHARE * left))
         try:
-            reduced, _, info = root_reduced_costs(layer.dist, n, time_limit=limit, capacity=instance.capacity,
-                                                  seed=seed)
+            reduced, _, info = root_reduced_costs(layer.dist, instance.n_users, time_limit=limit,
+                                                  capacity=instance.capacity, seed=seed)
         except (RuntimeError, ValueError) as e:  # no LP in time, or no sequence of finite cost: without it
             return None, {"note": str(e), "seconds": time.perf_counter() - t}
         return reduced, {**info, "seconds": time.perf_counter() - t, "time_limit_s": limit}
