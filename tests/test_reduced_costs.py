@@ -99,6 +99,26 @@ def test_reduced_costs_cut_the_labels():
     assert with_lp < 0.5 * plain, (with_lp, plain)
 
 
+@pytest.mark.parametrize("capacity", [None, 2])
+def test_the_order_of_the_bound_sets_changes_no_label(capacity):
+    """The kernel reads the sets' tables in an order (the higher root bound first) that only saves
+    reads: either order keeps the same labels, generates as many and finds the same optimum."""
+    from lavp_bench.algorithms import bounded_dp as bd
+
+    n = 9
+    d = draw_euclidean(n, 3, size=100)
+    red, _, _ = root_reduced_costs(d, n, time_limit=30.0, capacity=capacity)
+    ub, _ = bd.heuristic_tour(d, n, capacity=capacity)
+    costs = np.stack([d, red.weighted(d)])
+    base = np.array([0.0, (1.0 - bd.REDUCED_WEIGHT) * red.bound])
+    bsets = tuple(bd._bound_set(c, n, 4, None, capacity) for c in costs)
+    cap = n if capacity is None else capacity
+    runs = [bd._kernel(n, cap, ub, costs, base, bsets, np.array(order, np.int64), np.inf, np.inf)
+            for order in ((0, 1), (1, 0))]
+    (done0, best0, _, kept0, gen0, *_), (done1, best1, _, kept1, gen1, *_) = runs
+    assert done0 and done1 and best0 == best1 and (kept0, gen0) == (kept1, gen1) and gen0 > 0
+
+
 def test_bad_reduced_costs_are_refused():
     d = _matrix("euclid", 3, 0)
     for bad in (ReducedCosts(0.0, np.zeros((4, 4))), ReducedCosts(0.0, -np.ones(d.shape)),

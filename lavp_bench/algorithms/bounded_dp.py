@@ -33,7 +33,8 @@ one-seat route can have (a pick-up straight to its own drop-off); the start tour
 search's.
 
 All three are additive or table look-ups, so a label's bound costs ``O(#tables)`` after the
-``O(N)`` decoding of its state, and stops at the first that prunes the label.
+``O(N)`` decoding of its state; a label's children are checked together, table by table, each
+table read only for those the ones before left.
 
 **Reduced costs** (``reduced``, :class:`ReducedCosts`): an LP relaxation with row duals ``y`` proves
 ``cost(seq) >= L + rc(seq)`` for every sequence, ``L`` its Lagrangian bound and ``rc >= 0`` the
@@ -278,32 +279,35 @@ def _arc_step(m, sm, tgt, in_s, out_s, bnd):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _table_step(m, sm, tgt, lb, bnd, tidx, tsum, slack, first):  # pragma: no cover - compiled
-    """The completion bound after that move: the largest of ``lb`` (:func:`_arc_step`) and the
-    completion tables, or the first found above ``slack`` (the label is pruned then, whatever the
-    others say). The tables are read from ``first`` on; returns the bound and the table that
-    exceeded ``slack`` (else ``first``), where the caller starts next time: neighbouring labels are
-    pruned by the same table, and each table read is a cache miss (``3^r x (2N+2)`` entries, up to
-    ~90 MB each)."""
+def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr):  # pragma: no cover - compiled
+    """One completion table ``t`` of a bound set read for every child still ``alive`` (the first
+    ``n_alive`` entries: the children's users, which index their spots ``ctg``, costs ``cc`` and
+    bounds ``clb``, raised in place). Keeps the children whose cost plus bound stays within ``thr``
+    at the front of ``alive``; returns how many.
+
+    Why one table for all of a label's children, not one child's tables after another's: the reads
+    (``3^r x (2N+2)`` entries, up to ~320 MB a table, so mostly cache misses) no longer wait on
+    each other's outcome. The same labels in 5-30 % less time (prob20e, Euclidean N=24 with 13-user
+    tables, Berlin N=20 at two seats; a noisy shared box)."""
     tables, tpos, tpw, tadd = bnd[4], bnd[5], bnd[6], bnd[7]
-    n_tab = tables.shape[0]
-    for q in range(n_tab):
-        t = first + q
-        if t >= n_tab:
-            t -= n_tab
-        idx = tidx[t]
+    kept = 0
+    for q in range(n_alive):
+        m = alive[q]
+        sm = st[m]
+        idx = tidx_t
         if tpos[t, m] >= 0:
             idx += tpw[t, tpos[t, m]]
-        v = tables[t, idx, tgt] + tsum[t] - tadd[t, m, sm] + tadd[t, m, sm + 1]
-        if v > lb:
-            lb = v
-            if lb > slack:
-                return lb, t
-    return lb, first
+        v = tables[t, idx, ctg[m]] + tsum_t - tadd[t, m, sm] + tadd[t, m, sm + 1]
+        if v > clb[m]:
+            clb[m] = v
+        if cc[m] + clb[m] <= thr:
+            alive[kept] = m
+            kept += 1
+    return kept
 
 
 @njit(cache=True)
-def _kernel(n, cap, ub, costs, base, bsets, max_gen, deadline):  # pragma: no cover - compiled
+def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma: no cover - compiled
     """The bounded forward DP. Returns (completed, best cost, the final label's index, labels kept,
     labels generated, the flat ``last user`` and ``predecessor`` arrays and their layer offsets);
     ``completed`` is False when more than ``max_gen`` labels were generated or the clock
@@ -315,7 +319,9 @@ def _kernel(n, cap, ub, costs, base, bsets, max_gen, deadline):  # pragma: no co
     0), the others reduced costs (:class:`ReducedCosts`). Each label keeps, per set, the least cost
     of the paths that reach it in that set's costs (set 0: the label's cost, with its predecessor);
     it is kept when, for every set, that cost plus the set's completion bound stays within
-    ``ub - base[b]``: each set's sum is a lower bound on every sequence through the label."""
+    ``ub - base[b]``: each set's sum is a lower bound on every sequence through the label. The
+    tables are read set by set in ``order`` (which prunes does not change what is kept, only the
+    reads)."""
     cp = 2 * n + 1
     n_sets = costs.shape[0]
     pow3 = np.empty(n, np.int64)
@@ -347,8 +353,12 @@ def _kernel(n, cap, ub, costs, base, bsets, max_gen, deadline):  # pragma: no co
     in_s = np.empty(n_sets)
     out_s = np.empty(n_sets)
     c = np.empty(n_sets)
-    lb = np.empty(n_sets)
-    first = np.zeros(n_sets, np.int64)  # per set, the table that pruned last (:func:`_table_step`)
+    # one label's children, indexed by user: costs and bounds per set, spot; ``alive``: those left
+    cc = np.empty((n_sets, n))
+    clb = np.empty((n_sets, n))
+    ctg = np.empty(n, np.int64)
+    alive = np.empty(n, np.int64)
+    first = np.zeros(n_sets, np.int64)  # per set, the table that pruned last (:func:`_table_pass`)
     for k in range(2 * n):
         # hash table for the next layer: key = state * n + last user -> label index
         hcap = 1 << 10
@@ -379,6 +389,7 @@ def _kernel(n, cap, ub, costs, base, bsets, max_gen, deadline):  # pragma: no co
                 j = 1 + mi if st[mi] == 1 else 1 + n + mi
             for b in range(n_sets):
                 in_s[b], out_s[b] = _label_sums(st, n, bsets[b], tidx[b], tsum[b])
+            n_alive = 0  # the children that pass the arc and the additive bounds of every set
             for m in range(n):
                 sm = st[m]
                 if sm == 2 or (sm == 0 and onboard >= cap):
@@ -393,29 +404,41 @@ def _kernel(n, cap, ub, costs, base, bsets, max_gen, deadline):  # pragma: no co
                     if now > deadline:
                         return False, np.inf, -1, total, generated, all_m[:0], all_pred[:0], start
                 keep = True
-                for b in range(n_sets):  # the arc itself, then the additive bounds, then the tables
-                    c[b] = cur_c[i, b] + costs[b, j, tgt]
-                    if not c[b] <= thr[b]:
+                for b in range(n_sets):  # the arc itself, then the additive bounds
+                    cc[b, m] = cur_c[i, b] + costs[b, j, tgt]
+                    if not cc[b, m] <= thr[b]:
                         keep = False
                         break
                 if not keep:
                     continue
                 for b in range(n_sets):
-                    lb[b] = costs[b, tgt, cp] if last else _arc_step(m, sm, tgt, in_s[b], out_s[b], bsets[b])
-                    if not c[b] + lb[b] <= thr[b]:
+                    clb[b, m] = costs[b, tgt, cp] if last else _arc_step(m, sm, tgt, in_s[b], out_s[b], bsets[b])
+                    if not cc[b, m] + clb[b, m] <= thr[b]:
                         keep = False
                         break
-                if not keep:
-                    continue
-                if not last:
-                    for b in range(n_sets):
-                        lb[b], first[b] = _table_step(m, sm, tgt, lb[b], bsets[b], tidx[b], tsum[b],
-                                                      thr[b] - c[b], first[b])
-                        if not c[b] + lb[b] <= thr[b]:
-                            keep = False
+                if keep:
+                    ctg[m] = tgt
+                    alive[n_alive] = m
+                    n_alive += 1
+            if not last:  # then the tables, each read for all the children left at once
+                for b in order:
+                    n_tb = bsets[b][4].shape[0]
+                    f0 = first[b]
+                    for q in range(n_tb):
+                        if n_alive == 0:
                             break
-                    if not keep:
-                        continue
+                        t = f0 + q
+                        if t >= n_tb:
+                            t -= n_tb
+                        kept = _table_pass(t, bsets[b], tidx[b, t], tsum[b, t], st, ctg, cc[b], clb[b],
+                                           alive, n_alive, thr[b])
+                        if kept < n_alive:
+                            first[b] = t  # neighbouring labels tend to be pruned by the same table
+                        n_alive = kept
+            for q in range(n_alive):
+                m = alive[q]
+                for b in range(n_sets):
+                    c[b] = cc[b, m]
                 ns = s + pow3[m]
                 key = ns * n + m
                 h = _slot(key, hcap)
@@ -738,6 +761,8 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
                             f"the heuristic tour {tour:.9g}, over the {100 * max_root_gap:g} % it tries",
                             upper_bound=tour, root_bound=root, tour=seq0 or None)
     budget = np.inf if max_generated is None else int(max_generated)
+    # the tables of the set with the higher root bound first: it tends to prune more, so the other's are read less
+    order = np.argsort(-np.array(roots), kind="stable").astype(np.int64)
     tpos = bsets[0][5]
     stats = BoundedStats(tables=sum(int(bs[4].shape[0]) for bs in bsets), root_bound=root, ub_source=source,
                          table_users=int(tpos.shape[0] and (tpos[0] >= 0).sum()))
@@ -747,7 +772,7 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     for ub in ubs:
         rounds += 1
         done, best, best_i, total, gen, all_m, all_pred, start = _kernel(
-            n, cap, ub, np.stack(costs), np.array(base), bsets, float(budget - generated), deadline)
+            n, cap, ub, np.stack(costs), np.array(base), bsets, order, float(budget - generated), deadline)
         generated += int(gen)
         labels += int(total)
         stats.update(labels=labels, generated=generated, upper_bound=ub, rounds=rounds)
