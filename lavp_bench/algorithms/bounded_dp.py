@@ -762,7 +762,7 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
                             upper_bound=tour, root_bound=root, tour=seq0 or None)
     budget = np.inf if max_generated is None else int(max_generated)
     # the tables of the set with the higher root bound first: it tends to prune more, so the other's are read less
-    order = np.argsort(-np.array(roots), kind="stable").astype(np.int64)
+    set_order = np.argsort(-np.array(roots), kind="stable").astype(np.int64)
     tpos = bsets[0][5]
     stats = BoundedStats(tables=sum(int(bs[4].shape[0]) for bs in bsets), root_bound=root, ub_source=source,
                          table_users=int(tpos.shape[0] and (tpos[0] >= 0).sum()))
@@ -772,7 +772,7 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     for ub in ubs:
         rounds += 1
         done, best, best_i, total, gen, all_m, all_pred, start = _kernel(
-            n, cap, ub, np.stack(costs), np.array(base), bsets, order, float(budget - generated), deadline)
+            n, cap, ub, np.stack(costs), np.array(base), bsets, set_order, float(budget - generated), deadline)
         generated += int(gen)
         labels += int(total)
         stats.update(labels=labels, generated=generated, upper_bound=ub, rounds=rounds)
