@@ -20,7 +20,9 @@ from lavp_bench.algorithms.bounded_dp import (
     closure,
     default_table_users,
     heuristic_tour,
+    seat_states,
     solve_sequence_bounded,
+    table_row,
 )
 from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
 
@@ -80,9 +82,9 @@ def test_bounds_are_admissible_on_a_raw_matrix() -> None:
         a_in, _, in_cp, _ = _arc_bounds(d, n)
         assert in_cp + a_in[:, 0].sum() <= opt + 1e-9
         for tu in (2, 3, 4):
-            tables, tpos, _, tadd = _tables(d, n, tu)
+            tables, tpos, _, tadd, rank = _tables(d, n, tu)
             assert tables.shape[0] >= 2 and (tpos >= 0).sum(axis=1).tolist() == [tu] * tables.shape[0]
-            assert _root_bound(d, n, a_in, in_cp, tables, tpos, tadd) <= opt + 1e-9
+            assert _root_bound(d, n, a_in, in_cp, tables, tpos, tadd, rank) <= opt + 1e-9
             assert solve_sequence_bounded(d, n, upper_bound=opt, table_users=tu)[0] == pytest.approx(opt)
 
 
@@ -215,7 +217,7 @@ def test_seat_bounds_are_admissible_at_every_reachable_label(kind: str, capacity
             continue
         order = list(rng.permutation(n))
         for tu in (2, 3, 4):
-            tables, tpos, tpw, tadd = _tables(d, n, tu, order, capacity)
+            tables, tpos, tpw, tadd, rank = _tables(d, n, tu, order, capacity)
             assert tables.shape[0] >= 2
             for (s, j), exact in _completions(d, n, capacity).items():
                 st = np.array(s)
@@ -223,7 +225,7 @@ def test_seat_bounds_are_admissible_at_every_reachable_label(kind: str, capacity
                 assert arc <= exact + 1e-9, (s, j)
                 for t in range(tables.shape[0]):
                     kept = tpos[t] >= 0
-                    idx = int((st[kept] * tpw[t, tpos[t, kept]]).sum())
+                    idx = table_row(int((st[kept] * tpw[t, tpos[t, kept]]).sum()), rank)
                     v = tables[t, idx, j] + tadd[t, ~kept, st[~kept]].sum()
                     assert v <= exact + 1e-9, (s, j, t, v, exact)
                     tight += bool(np.isfinite(exact) and v >= exact * (1 - 2.0 ** -22) - 1e-9)  # float32 tables
@@ -245,12 +247,14 @@ def test_capacitated_tables_bind() -> None:
     bind (the clustered case: the unlimited completion carries everyone). The first table leaves out
     the same user either way."""
     d = _clustered(5, np.random.default_rng(4))
-    free, fpos, _, _ = _tables(d, 5, 4, None, None)
+    free, fpos, _, _, _ = _tables(d, 5, 4, None, None)
     for k in (1, 2):
-        tab, tpos, _, _ = _tables(d, 5, 4, None, k)
+        tab, tpos, _, _, rank = _tables(d, 5, 4, None, k)
         assert (tpos[0] == fpos[0]).all()
+        within = free[0][rank >= 0]  # the compact rows: the states within the seats, in order
+        assert tab.shape[1] == len(within) == seat_states(4, k) < 3 ** 4
         both = np.isfinite(tab[0])
-        assert (tab[0][both] >= free[0][both] - 1e-9).all()
+        assert (tab[0][both] >= within[both] - 1e-9).all()
         assert tab[0, 0, 0] > free[0, 0, 0] + 1
 
 
@@ -271,10 +275,10 @@ def test_tables_under_seats_above_15_users_spread_over_both_orders() -> None:
     n = 16
     d = _matrix("euclid", n, np.random.default_rng(8))
     order = list(np.random.default_rng(9).permutation(n))
-    _, tpos, _, _ = _tables(d, n, 3, order, 2)
-    _, free, _, _ = _tables(d, n, 3, order, None)
+    _, tpos, _, _, _ = _tables(d, n, 3, order, 2)
+    _, free, _, _, _ = _tables(d, n, 3, order, None)
     kept = [tuple(np.flatnonzero(row >= 0)) for row in tpos]
-    assert len(kept) == 10 == len(set(kept)) and all(len(k) == 3 for k in kept)
+    assert len(kept) == 6 == len(set(kept)) and all(len(k) == 3 for k in kept)
     assert free.shape[0] == 3
 
 
@@ -290,7 +294,9 @@ def test_tables_round_down_to_float32():
 
 def test_default_table_users_grow_with_n_and_seats():
     assert [default_table_users(n) for n in (5, 15, 16, 21, 22, 30)] == [10, 10, 11, 11, 12, 12]
-    assert default_table_users(16, 2) == default_table_users(20, 4) == 12 == default_table_users(22, 2)
+    # under binding seats, as many users as fit in 3^12 states within the seats (compact tables)
+    assert default_table_users(16, 2) == default_table_users(22, 2) == 14 and default_table_users(20, 3) == 13
+    assert default_table_users(20, 4) == 12 and seat_states(14, 2) <= 3 ** 12 < seat_states(15, 2)
     assert default_table_users(20, 20) == 11  # seats that cannot bind change nothing
     # with the root LP's reduced costs: 12 above the DP's range, 13 from REDUCED_WIDE_TABLE_USERS
     assert [default_table_users(n, reduced=True) for n in (15, 16, 23, 24, 25)] == [10, 12, 12, 13, 13]

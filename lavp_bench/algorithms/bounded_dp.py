@@ -30,7 +30,10 @@ The completion bound of a label (statuses ``s``, standing at spot ``j``) is the 
 Under seats (``capacity`` K) each table keeps within K seats (the full completion restricted to
 the table's users does too), and at one seat the arcs and the left-out users' detours are those a
 one-seat route can have (a pick-up straight to its own drop-off); the start tour is the seat-aware
-search's.
+search's. A table under binding seats is compact: rows only for the states within the seats
+(``sum_k C(r, k) 2^(r-k)`` of the ``3^r``, reached through one rank shared by the tables), so
+in the memory of 12 users densely it takes 14 at two seats and 13 at three (Boston N=20 at two
+seats: 45 M labels to proof with 6 such tables, 125 M with 10 dense tables of 12 users).
 
 All three are additive or table look-ups, so a label's bound costs ``O(#tables)`` after the
 ``O(N)`` decoding of its state; a label's children are checked together, table by table, each
@@ -78,12 +81,14 @@ WIDE_TABLE_USERS = 22
 #: N=25) but cut the labels 3-5x (prob25e 55 M against 132 M with 12, Euclidean N=24 seed 1 47 M
 #: against 242 M: 17.1 and 13.5 s to proof against ~20 and ~27 s).
 REDUCED_WIDE_TABLE_USERS = 24
-#: Most completion tables (each ~0.05 s to fill at 10 users, N=15, on the project's box); under
-#: seats that bind more per order of the users (:func:`_tables`): there the bounds are weaker and
-#: more tables halve the labels (Euclidean N=20, K=2-4, 12 users each, against 3 tables). Memory:
-#: 10 tables of 12 users at N=20 are 0.9 GB (float32, ``3^12 x 42`` each), 1.1 GB at N=25.
+#: Most completion tables (each ~0.05 s to fill at 10 users, N=15, on the project's box) per order
+#: of the users (:func:`_tables`); under binding seats the tables are compact (:func:`_seat_rank`)
+#: and take more users (:func:`default_table_users`), and there are two orders. With 5 per order
+#: instead of 3 the labels fell by 1.3-2.2x, but the seconds did not (Euclidean N=20 seeds 0-1 at
+#: K=2-4, Boston and Paris N=20 at K=2: 2.3-17.7 s with 6 tables against 3.1-24.5 s with 10).
+#: Memory: 6 tables within ``3^12`` states at N=20 are 0.5 GB (float32, 42 columns each).
 _MAX_TABLES = 3
-_MAX_TABLES_SEATS = 5
+_MAX_TABLES_SEATS = 3
 #: The start tour's search iterations per user: under seats above N=15 the short search stays 1-2 %
 #: above the best tour known (Euclidean N=20, K=2-3), and every percent costs labels (~1.8x at K=3),
 #: while the longer search (~1 s at N=20) is small beside the DP's seconds there.
@@ -183,24 +188,28 @@ def _down32(x):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _completion_table(dct, n, users, r, cap, h):  # pragma: no cover - compiled
-    """Fills ``h`` (float32 ``(3^r, 2N+2)``) with h[s, j], the cheapest completion on the closure
-    (given transposed, ``dct[t, j] = dc[j, t]``) from spot ``j`` over the sub-instance ``users``
-    (statuses ``s`` in base 3 over their positions) to CP, never more than ``cap`` of them on board
-    (the full route's completion keeps within ``cap`` seats, so its restriction to these users does
-    too: still a relaxation). Each row is found in float64 and stored rounded down
-    (:func:`_down32`), so every entry, built on rounded-down entries, stays at most the true value;
+def _completion_table(dct, n, users, r, cap, h, rank):  # pragma: no cover - compiled
+    """Fills ``h`` (float32 ``(rows, 2N+2)``) with h[row(s), j], the cheapest completion on the
+    closure (given transposed, ``dct[t, j] = dc[j, t]``) from spot ``j`` over the sub-instance
+    ``users`` (statuses ``s`` in base 3 over their positions) to CP, never more than ``cap`` of them
+    on board (the full route's completion keeps within ``cap`` seats, so its restriction to these
+    users does too: still a relaxation). ``row(s)`` is ``s`` (``rank`` empty: ``3^r`` rows) or
+    ``rank[s]``, the states within the seats numbered in order (:func:`_seat_rank`; the others
+    have no row). Each row is found in float64 and stored rounded down (:func:`_down32`), so every
+    entry, built on rounded-down entries, stays at most the true value; in the dense layout the
     rows over the seats stay ``inf`` (no route reaches them and no label reads them)."""
     size, cp = 2 * n + 2, 2 * n + 1
     states = 3 ** r
+    dense = rank.shape[0] == 0
     pw = np.empty(r, np.int64)
     p = 1
     for i in range(r):
         pw[i] = p
         p *= 3
     row = np.empty(size)
+    last = states - 1 if dense else rank[states - 1]
     for j in range(size):
-        h[states - 1, j] = _down32(dct[cp, j])
+        h[last, j] = _down32(dct[cp, j])
     for s in range(states - 2, -1, -1):
         onboard = 0
         x = s
@@ -208,7 +217,8 @@ def _completion_table(dct, n, users, r, cap, h):  # pragma: no cover - compiled
             onboard += x % 3 == 1
             x //= 3
         if onboard > cap:
-            h[s, :] = np.inf
+            if dense:
+                h[s, :] = np.inf
             continue
         row[:] = np.inf
         x = s
@@ -218,12 +228,36 @@ def _completion_table(dct, n, users, r, cap, h):  # pragma: no cover - compiled
             if sti == 2 or (sti == 0 and onboard >= cap):
                 continue
             t = 1 + users[i] if sti == 0 else 1 + n + users[i]
-            val = np.float64(h[s + pw[i], t])
+            nxt = s + pw[i]
+            val = np.float64(h[nxt if dense else rank[nxt], t])
             col = dct[t]
             for j in range(size):
                 row[j] = min(row[j], col[j] + val)
+        at = s if dense else rank[s]
         for j in range(size):
-            h[s, j] = _down32(row[j])
+            h[at, j] = _down32(row[j])
+
+
+def seat_states(r: int, cap: int) -> int:
+    """How many statuses of ``r`` users keep at most ``cap`` of them on board:
+    ``sum_k C(r, k) 2^(r-k)`` over ``k <= cap`` (``3^r`` when ``cap >= r``)."""
+    return sum(math.comb(r, k) * 2 ** (r - k) for k in range(min(r, cap) + 1))
+
+
+def _seat_rank(r: int, cap: int | None) -> np.ndarray:
+    """The row of each of the ``3^r`` statuses of a table's users in a compact table: the states
+    with at most ``cap`` on board numbered in order, ``-1`` for the others (int32); empty where
+    the seats do not bind on ``r`` users (the dense layout, row = state). At two seats and 14
+    users 503,808 of 4,782,969 states are within them: the same memory as 12 users densely."""
+    if cap is None or cap >= r:
+        return np.zeros(0, np.int32)
+    ones = np.zeros(1, np.int8)  # users on board in each state, built digit by digit
+    for _ in range(r):
+        ones = np.concatenate([ones, ones + 1, ones])
+    ok = ones <= cap
+    rank = np.full(ones.shape[0], -1, np.int32)
+    rank[ok] = np.arange(int(ok.sum()), dtype=np.int32)
+    return rank
 
 
 @njit(cache=True)
@@ -251,7 +285,7 @@ def _label_sums(st, n, bnd, tidx, tsum):  # pragma: no cover - compiled
     """A label's additive in/out-arc sums over its users' statuses ``st`` and, per completion
     table, its row index and the detour terms of the users the table leaves out (``tidx``,
     ``tsum``, filled in place), under the bound set ``bnd`` (:func:`_bound_set`)."""
-    a_in, b_out, in_cp, _, _, tpos, tpw, tadd = bnd
+    a_in, b_out, in_cp, _, _, tpos, tpw, tadd, _ = bnd
     in_s = in_cp
     out_s = 0.0
     for m in range(n):
@@ -289,7 +323,8 @@ def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr): 
     (``3^r x (2N+2)`` entries, up to ~320 MB a table, so mostly cache misses) no longer wait on
     each other's outcome. The same labels in 5-30 % less time (prob20e, Euclidean N=24 with 13-user
     tables, Berlin N=20 at two seats; a noisy shared box)."""
-    tables, tpos, tpw, tadd = bnd[4], bnd[5], bnd[6], bnd[7]
+    tables, tpos, tpw, tadd, rank = bnd[4], bnd[5], bnd[6], bnd[7], bnd[8]
+    dense = rank.shape[0] == 0
     kept = 0
     for q in range(n_alive):
         m = alive[q]
@@ -297,6 +332,8 @@ def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr): 
         idx = tidx_t
         if tpos[t, m] >= 0:
             idx += tpw[t, tpos[t, m]]
+        if not dense:
+            idx = rank[idx]
         v = tables[t, idx, ctg[m]] + tsum_t - tadd[t, m, sm] + tadd[t, m, sm + 1]
         if v > clb[m]:
             clb[m] = v
@@ -557,18 +594,20 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
             capacity: int | None = None) -> tuple[np.ndarray, ...]:
     """Sub-instance completion tables, each leaving out ``N - table_users`` users spread evenly over
     ``order`` (the users by their pick-up in a good tour; None: by index), each table shifted
-    against the others (under binding seats: 5 such, and above N=15 5 more spread over the users by index),
+    against the others (under binding seats, above N=15, as many more spread over the users by index),
     each within ``capacity`` seats (None: unlimited); their users' positions
-    (``-1``: not in the table), the powers of 3 per position and each table's additive detour terms
-    ``(T, N, 3)`` for the users it leaves out.
+    (``-1``: not in the table), the powers of 3 per position, each table's additive detour terms
+    ``(T, N, 3)`` for the users it leaves out and the rows of the states (:func:`_seat_rank`: empty
+    without binding seats, where a state is its own row; under them only the states within the
+    seats have a row, all the tables' the same).
 
     Why spread: users next to each other in a tour are near each other, and leaving out a whole
     neighbourhood loses its whole cost (Euclidean N=20: 6-11x more labels than spread).
     """
     r = min(n, table_users)
     if r <= 0:
-        return (np.zeros((0, 1, 2 * n + 2)), np.full((0, n), -1, np.int64), np.ones((0, 1), np.int64),
-                np.zeros((0, n, 3)))
+        return (np.zeros((0, 1, 2 * n + 2), np.float32), np.full((0, n), -1, np.int64), np.ones((0, 1), np.int64),
+                np.zeros((0, n, 3)), np.zeros(0, np.int32))
     drop = n - r
     seats = seats_bind(capacity, n)
     count = min(_MAX_TABLES_SEATS if seats else _MAX_TABLES, n) if drop else 1
@@ -584,8 +623,10 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     dc = closure(d, n)
     det = _detours(dc, n, capacity)
     dct = np.ascontiguousarray(dc.T)
+    cap = r if capacity is None else min(int(capacity), r)
+    rank = _seat_rank(r, cap)
     # float32, rounded down: half the memory and cache misses of float64, and still admissible
-    tabs = np.empty((len(blocks), 3 ** r, 2 * n + 2), np.float32)
+    tabs = np.empty((len(blocks), 3 ** r if rank.shape[0] == 0 else seat_states(r, cap), 2 * n + 2), np.float32)
     tpos = np.full((len(blocks), n), -1, np.int64)
     tadd = np.zeros((len(blocks), n, 3))
     for t, block in enumerate(blocks):
@@ -593,9 +634,9 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
         tpos[t, users] = np.arange(r)
         for u in block:
             tadd[t, u] = det[u]
-        _completion_table(dct, n, users, r, r if capacity is None else min(int(capacity), r), tabs[t])
+        _completion_table(dct, n, users, r, cap, tabs[t], rank)
     tpw = np.tile(3 ** np.arange(r, dtype=np.int64), (len(blocks), 1))
-    return tabs, tpos, tpw, tadd
+    return tabs, tpos, tpw, tadd, rank
 
 
 def _bound_set(c: np.ndarray, n: int, table_users: int, order: list[int] | None,
@@ -605,21 +646,35 @@ def _bound_set(c: np.ndarray, n: int, table_users: int, order: list[int] | None,
     return (*_arc_bounds(c, n, capacity), *_tables(c, n, table_users, order, capacity))
 
 
+def table_row(state: int, rank: np.ndarray) -> int:
+    """The row of a table's state (base 3 over its users' positions): the state itself in the dense
+    layout (``rank`` empty), else its rank among the states within the seats (:func:`_seat_rank`)."""
+    return int(state) if rank.shape[0] == 0 else int(rank[state])
+
+
 def default_table_users(n: int, capacity: int | None = None, reduced: bool = False) -> int:
     """Users per completion table for ``n`` users: :data:`DEFAULT_TABLE_USERS` up to N=15, one
     more above, where the tables pay for their ~3x cost, and one more again under binding seats,
     where the bounds are weaker, from :data:`WIDE_TABLE_USERS` users on, or with ``reduced`` costs
     (their tables see more: prob20e 23 M labels with 12 users, 62 M with 11); with them from
-    :data:`REDUCED_WIDE_TABLE_USERS` on, one more still."""
+    :data:`REDUCED_WIDE_TABLE_USERS` on, one more still. Under binding seats, then, as many users
+    as fit in the states of that many without seats: a compact table only has rows for the states
+    within the seats (:func:`_seat_rank`; 12 users -> 14 at two seats, 13 at three)."""
     if n <= DEFAULT_MAX_USERS:  # the plain DP's range
-        return DEFAULT_TABLE_USERS
-    if reduced and n >= REDUCED_WIDE_TABLE_USERS:
-        return DEFAULT_TABLE_USERS + 3
-    return DEFAULT_TABLE_USERS + 1 + (seats_bind(capacity, n) or n >= WIDE_TABLE_USERS or reduced)
+        r = DEFAULT_TABLE_USERS
+    elif reduced and n >= REDUCED_WIDE_TABLE_USERS:
+        r = DEFAULT_TABLE_USERS + 3
+    else:
+        r = DEFAULT_TABLE_USERS + 1 + (seats_bind(capacity, n) or n >= WIDE_TABLE_USERS or reduced)
+    if capacity is not None and seats_bind(capacity, n):
+        budget = 3 ** r
+        while r < n and seat_states(r + 1, capacity) <= budget:
+            r += 1
+    return r
 
 
 def _root_bound(d: np.ndarray, n: int, a_in: np.ndarray, in_cp: float, tables: np.ndarray, tpos: np.ndarray,
-                tadd: np.ndarray) -> float:
+                tadd: np.ndarray, rank: np.ndarray) -> float:
     """The bound at IS: the cheapest first pick-up plus the best bound after it (the detours assume
     a route that has left IS, so the tables are read after the first step, as the DP does)."""
     best = math.inf
@@ -627,7 +682,7 @@ def _root_bound(d: np.ndarray, n: int, a_in: np.ndarray, in_cp: float, tables: n
     for m in range(n):
         lb = in_all - a_in[m, 0] + a_in[m, 1]
         for t in range(tables.shape[0]):
-            idx = 3 ** int(tpos[t, m]) if tpos[t, m] >= 0 else 0
+            idx = table_row(3 ** int(tpos[t, m]) if tpos[t, m] >= 0 else 0, rank)
             lb = max(lb, float(tables[t, idx, 1 + m] + tadd[t, :, 0].sum() - tadd[t, m, 0] + tadd[t, m, 1]))
         best = min(best, float(d[0, 1 + m]) + lb)
     return best
@@ -743,7 +798,7 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     costs = [d] if reduced is None else [d, reduced.weighted(d)]
     base = [0.0] if reduced is None else [0.0, (1.0 - REDUCED_WEIGHT) * reduced.bound]
     bsets = tuple(_bound_set(c, n, table_users, order, capacity) for c in costs)
-    roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7]) for c, b, bs in zip(costs, base, bsets)]
+    roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7], bs[8]) for c, b, bs in zip(costs, base, bsets)]
     root = max(roots)
     if upper_bound is not None:
         ubs, source = [float(upper_bound)], "given"
