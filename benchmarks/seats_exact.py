@@ -86,11 +86,13 @@ def main() -> None:
     out = Path(a.out)
     rows_path = out.with_suffix(".jsonl")
     done = {}
-    if rows_path.exists():  # resume
-        for line in rows_path.read_text().splitlines():
-            r = json.loads(line)
-            done[(r["instance"], r["capacity"])] = r
     a.commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    if rows_path.exists():  # resume, from this commit's rows only (the report names one commit)
+        rows = [json.loads(line) for line in rows_path.read_text().splitlines()]
+        done = {(r["instance"], r["capacity"]): r for r in rows if r.get("commit") == a.commit}
+        if len(done) < len(rows):
+            print(f"{rows_path}: {len(rows) - len(done)} rows of another commit are run again", flush=True)
+            rows_path.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
     solve_branch_and_cut(draw_euclidean(5, 0), 5, capacity=2)  # compile the numba kernels first
     ExactSolver().solve(euclidean_instance(5, 0).with_capacity(2), seed=0)
     with rows_path.open("a") as fh:
@@ -102,7 +104,8 @@ def main() -> None:
                 t = time.perf_counter()
                 r = run_one(a.solver, inst, d, k, a.time_limit)
                 sec = time.perf_counter() - t
-                row = {"instance": name, "n": n, "capacity": k, "seconds": sec, **r, "loadavg": os.getloadavg()[0]}
+                row = {"instance": name, "n": n, "capacity": k, "seconds": sec, **r, "loadavg": os.getloadavg()[0],
+                       "commit": a.commit}
                 if r["proven"] and n <= a.dp_check:
                     row["dp"] = solve_sequence_dp(d, n, capacity=k)[0]
                     assert abs(row["dp"] - r["cost"]) <= 1e-6 * max(1.0, abs(r["cost"])), row

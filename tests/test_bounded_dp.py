@@ -278,8 +278,24 @@ def test_tables_under_seats_above_15_users_spread_over_both_orders() -> None:
     _, tpos, _, _, _ = _tables(d, n, 3, order, 2)
     _, free, _, _, _ = _tables(d, n, 3, order, None)
     kept = [tuple(np.flatnonzero(row >= 0)) for row in tpos]
-    assert len(kept) == 6 == len(set(kept)) and all(len(k) == 3 for k in kept)
+    assert len(kept) == 10 == len(set(kept)) and all(len(k) == 3 for k in kept)
     assert free.shape[0] == 3
+
+
+def test_seat_rank_numbers_the_states_within_the_seats():
+    """The compact tables' rank: the states with at most K on board numbered 0.. in order, -1 for
+    the others, as many as :func:`seat_states` counts; none where the seats do not bind."""
+    from lavp_bench.algorithms.bounded_dp import _seat_rank
+
+    for r in range(1, 7):
+        states = np.array(list(itertools.product(range(3), repeat=r)))[:, ::-1]  # digit i = user i
+        ones = (states == 1).sum(1)
+        for cap in range(1, r):
+            rank = _seat_rank(r, cap)
+            assert (rank[ones > cap] == -1).all() and (rank[ones <= cap] == np.arange(seat_states(r, cap))).all()
+        assert _seat_rank(r, r).shape == (0,) and seat_states(r, r) == 3 ** r
+    with pytest.raises(ValueError, match="on board"):
+        table_row(4, _seat_rank(2, 1))  # state 4 = both users on board
 
 
 def test_tables_round_down_to_float32():
@@ -297,6 +313,8 @@ def test_default_table_users_grow_with_n_and_seats():
     # under binding seats, as many users as fit in 3^12 states within the seats (compact tables)
     assert default_table_users(16, 2) == default_table_users(22, 2) == 14 and default_table_users(20, 3) == 13
     assert default_table_users(20, 4) == 12 and seat_states(14, 2) <= 3 ** 12 < seat_states(15, 2)
+    assert default_table_users(20, 1) == 14 == default_table_users(25, 2, reduced=True) - 1  # at most 2 more
+    assert [default_table_users(12, k) for k in (1, 2, 3)] == [12, 11, 10]  # the DP's range too
     assert default_table_users(20, 20) == 11  # seats that cannot bind change nothing
     # with the root LP's reduced costs: 12 above the DP's range, 13 from REDUCED_WIDE_TABLE_USERS
     assert [default_table_users(n, reduced=True) for n in (15, 16, 23, 24, 25)] == [10, 12, 12, 13, 13]

@@ -21,11 +21,12 @@ The completion bound of a label (statuses ``s``, standing at spot ``j``) is the 
   out-arcs (a pick-up not to CP);
 - **sub-instance completions**: for a few subsets of at most ``table_users`` users, the exact
   cheapest completion of the sub-instance (only those users' remaining spots, from ``j`` to CP),
-  tabulated by a backward DP over ``3^r x (2N+2)`` on the shortest-path closure of the matrix. On
-  the closure, dropping spots never lengthens a route (triangle inequality), and no route on the
-  matrix is shorter than on its closure, so the table is admissible even on a raw matrix that
-  breaks the triangle inequality (classic instances). Tables are stored in float32, each entry
-  rounded down: still admissible, in half the memory of float64.
+  tabulated by a backward DP over ``3^r x (2N+2)`` (under seats: the states within them) on the
+  shortest-path closure of the matrix. On the closure, dropping spots never lengthens a route
+  (triangle inequality), and no route on the matrix is shorter than on its closure, so the table
+  is admissible even on a raw matrix that breaks the triangle inequality (classic instances).
+  Tables are stored in float32, each entry rounded down: still admissible, in half the memory of
+  float64.
 
 Under seats (``capacity`` K) each table keeps within K seats (the full completion restricted to
 the table's users does too), and at one seat the arcs and the left-out users' detours are those a
@@ -33,7 +34,7 @@ one-seat route can have (a pick-up straight to its own drop-off); the start tour
 search's. A table under binding seats is compact: rows only for the states within the seats
 (``sum_k C(r, k) 2^(r-k)`` of the ``3^r``, reached through one rank shared by the tables), so
 in the memory of 12 users densely it takes 14 at two seats and 13 at three (Boston N=20 at two
-seats: 45 M labels to proof with 6 such tables, 125 M with 10 dense tables of 12 users).
+seats: 45 M labels to proof with 6 such tables of 14 users, 125 M with 10 dense ones of 12).
 
 All three are additive or table look-ups, so a label's bound costs ``O(#tables)`` after the
 ``O(N)`` decoding of its state; a label's children are checked together, table by table, each
@@ -67,7 +68,7 @@ from .sequencing import DEFAULT_MAX_USERS, seats_bind
 __all__ = ["solve_sequence_bounded", "heuristic_tour", "capacity_ok", "BoundedStats", "LabelBudgetExceeded",
            "ReducedCosts", "REDUCED_WEIGHT",
            "BoundsTooWeak", "closure",
-           "DEFAULT_TABLE_USERS", "WIDE_TABLE_USERS", "default_table_users"]
+           "DEFAULT_TABLE_USERS", "WIDE_TABLE_USERS", "default_table_users", "seat_states", "table_row"]
 
 #: Users per sub-instance completion table up to N=15, one more above (``3^r x (2N+2)`` entries:
 #: 10 -> 59,049 rows, ~7 MB at N=15; 11 -> 177,147 rows, ~30 MB at N=20; float32).
@@ -82,13 +83,20 @@ WIDE_TABLE_USERS = 22
 #: against 242 M: 17.1 and 13.5 s to proof against ~20 and ~27 s).
 REDUCED_WIDE_TABLE_USERS = 24
 #: Most completion tables (each ~0.05 s to fill at 10 users, N=15, on the project's box) per order
-#: of the users (:func:`_tables`); under binding seats the tables are compact (:func:`_seat_rank`)
-#: and take more users (:func:`default_table_users`), and there are two orders. With 5 per order
-#: instead of 3 the labels fell by 1.3-2.2x, but the seconds did not (Euclidean N=20 seeds 0-1 at
-#: K=2-4, Boston and Paris N=20 at K=2: 2.3-17.7 s with 6 tables against 3.1-24.5 s with 10).
-#: Memory: 6 tables within ``3^12`` states at N=20 are 0.5 GB (float32, 42 columns each).
+#: of the users (:func:`_tables`). Under binding seats (above N=15 over two orders) the bounds are
+#: weaker: 5 per order, or 3 where the compact tables (:func:`_seat_rank`) take at least 2 users
+#: more than dense ones of as many rows (two and three seats at 12 users: 14 and 13). There 5 per
+#: order cut the labels by 1.3-2.2x but not the seconds (Euclidean N=20 seeds 0-1 at K=2-3, Boston
+#: and Paris N=20 at K=2: 2.9-17.7 s with 6 tables against 4.1-24.5 s with 10), while at four
+#: seats (12 users either way) 6 tables left Paris N=20 (no corner cutting) unproven in `auto`'s
+#: 30 s, where 10 proved it in 10.3 s. Memory per bound set: 10 tables within ``3^12`` rows at
+#: N=20 are 0.9 GB (float32, 42 columns each), 1.1 GB at N=25.
 _MAX_TABLES = 3
-_MAX_TABLES_SEATS = 3
+_MAX_TABLES_SEATS = 5
+_MAX_TABLES_COMPACT = 3
+#: At most this many users more per compact table than the dense default: the rank (:func:`_seat_rank`,
+#: int32 over all ``3^r`` states, 19 MB at 14 users) and the fill's scan of ``3^r`` states grow 3x per user.
+_MAX_COMPACT_GAIN = 2
 #: The start tour's search iterations per user: under seats above N=15 the short search stays 1-2 %
 #: above the best tour known (Euclidean N=20, K=2-3), and every percent costs labels (~1.8x at K=3),
 #: while the longer search (~1 s at N=20) is small beside the DP's seconds there.
@@ -196,8 +204,9 @@ def _completion_table(dct, n, users, r, cap, h, rank):  # pragma: no cover - com
     users does too: still a relaxation). ``row(s)`` is ``s`` (``rank`` empty: ``3^r`` rows) or
     ``rank[s]``, the states within the seats numbered in order (:func:`_seat_rank`; the others
     have no row). Each row is found in float64 and stored rounded down (:func:`_down32`), so every
-    entry, built on rounded-down entries, stays at most the true value; in the dense layout the
-    rows over the seats stay ``inf`` (no route reaches them and no label reads them)."""
+    entry, built on rounded-down entries, stays at most the true value. (:func:`_tables` takes the
+    dense layout only where the seats do not bind on the table; a dense ``h`` under binding seats
+    keeps ``inf`` in the rows over them, which no route reaches and no label reads.)"""
     size, cp = 2 * n + 2, 2 * n + 1
     states = 3 ** r
     dense = rank.shape[0] == 0
@@ -242,6 +251,15 @@ def seat_states(r: int, cap: int) -> int:
     """How many statuses of ``r`` users keep at most ``cap`` of them on board:
     ``sum_k C(r, k) 2^(r-k)`` over ``k <= cap`` (``3^r`` when ``cap >= r``)."""
     return sum(math.comb(r, k) * 2 ** (r - k) for k in range(min(r, cap) + 1))
+
+
+def _compact_gain(r: int, cap: int) -> int:
+    """How many more users a compact table of ``r`` users within ``cap`` seats has than a dense
+    table with no more rows (0 where the seats do not bind on them)."""
+    rows, dense = seat_states(r, cap), 0
+    while 3 ** (dense + 1) <= rows:
+        dense += 1
+    return r - dense
 
 
 def _seat_rank(r: int, cap: int | None) -> np.ndarray:
@@ -320,7 +338,7 @@ def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr): 
     at the front of ``alive``; returns how many.
 
     Why one table for all of a label's children, not one child's tables after another's: the reads
-    (``3^r x (2N+2)`` entries, up to ~320 MB a table, so mostly cache misses) no longer wait on
+    (``3^r x (2N+2)`` entries, fewer under seats, up to ~320 MB a table, so mostly cache misses) no longer wait on
     each other's outcome. The same labels in 5-30 % less time (prob20e, Euclidean N=24 with 13-user
     tables, Berlin N=20 at two seats; a noisy shared box)."""
     tables, tpos, tpw, tadd, rank = bnd[4], bnd[5], bnd[6], bnd[7], bnd[8]
@@ -610,7 +628,10 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
                 np.zeros((0, n, 3)), np.zeros(0, np.int32))
     drop = n - r
     seats = seats_bind(capacity, n)
-    count = min(_MAX_TABLES_SEATS if seats else _MAX_TABLES, n) if drop else 1
+    cap = r if capacity is None else min(int(capacity), r)
+    per_order = (_MAX_TABLES if not seats else _MAX_TABLES_COMPACT if _compact_gain(r, cap) >= 2
+                 else _MAX_TABLES_SEATS)
+    count = min(per_order, n) if drop else 1
     orders = [list(range(n)) if order is None else list(order)]
     if seats and order is not None and n > DEFAULT_MAX_USERS:  # neither order wins everywhere under seats, both
         orders.append(list(range(n)))  # together halve the labels again (Euclidean N=20, K=1-4)
@@ -623,10 +644,10 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     dc = closure(d, n)
     det = _detours(dc, n, capacity)
     dct = np.ascontiguousarray(dc.T)
-    cap = r if capacity is None else min(int(capacity), r)
     rank = _seat_rank(r, cap)
     # float32, rounded down: half the memory and cache misses of float64, and still admissible
-    tabs = np.empty((len(blocks), 3 ** r if rank.shape[0] == 0 else seat_states(r, cap), 2 * n + 2), np.float32)
+    rows = 3 ** r if rank.shape[0] == 0 else int(rank.max()) + 1  # the kernels write every row the rank names
+    tabs = np.empty((len(blocks), rows, 2 * n + 2), np.float32)
     tpos = np.full((len(blocks), n), -1, np.int64)
     tadd = np.zeros((len(blocks), n, 3))
     for t, block in enumerate(blocks):
@@ -649,7 +670,12 @@ def _bound_set(c: np.ndarray, n: int, table_users: int, order: list[int] | None,
 def table_row(state: int, rank: np.ndarray) -> int:
     """The row of a table's state (base 3 over its users' positions): the state itself in the dense
     layout (``rank`` empty), else its rank among the states within the seats (:func:`_seat_rank`)."""
-    return int(state) if rank.shape[0] == 0 else int(rank[state])
+    if rank.shape[0] == 0:
+        return int(state)
+    row = int(rank[state])
+    if row < 0:
+        raise ValueError(f"state {state} has more users on board than the table's seats")
+    return row
 
 
 def default_table_users(n: int, capacity: int | None = None, reduced: bool = False) -> int:
@@ -657,9 +683,10 @@ def default_table_users(n: int, capacity: int | None = None, reduced: bool = Fal
     more above, where the tables pay for their ~3x cost, and one more again under binding seats,
     where the bounds are weaker, from :data:`WIDE_TABLE_USERS` users on, or with ``reduced`` costs
     (their tables see more: prob20e 23 M labels with 12 users, 62 M with 11); with them from
-    :data:`REDUCED_WIDE_TABLE_USERS` on, one more still. Under binding seats, then, as many users
-    as fit in the states of that many without seats: a compact table only has rows for the states
-    within the seats (:func:`_seat_rank`; 12 users -> 14 at two seats, 13 at three)."""
+    :data:`REDUCED_WIDE_TABLE_USERS` on, one more still. Under binding seats (the DP's range
+    included), then, as many users as fit in the rows of that many without seats, at most
+    :data:`_MAX_COMPACT_GAIN` more: a compact table only has rows for the states within the seats
+    (:func:`_seat_rank`; 12 users -> 14 at one and two seats, 13 at three, 10 -> 12 / 11 / 11)."""
     if n <= DEFAULT_MAX_USERS:  # the plain DP's range
         r = DEFAULT_TABLE_USERS
     elif reduced and n >= REDUCED_WIDE_TABLE_USERS:
@@ -667,8 +694,8 @@ def default_table_users(n: int, capacity: int | None = None, reduced: bool = Fal
     else:
         r = DEFAULT_TABLE_USERS + 1 + (seats_bind(capacity, n) or n >= WIDE_TABLE_USERS or reduced)
     if capacity is not None and seats_bind(capacity, n):
-        budget = 3 ** r
-        while r < n and seat_states(r + 1, capacity) <= budget:
+        budget, most = 3 ** r, r + _MAX_COMPACT_GAIN
+        while r < min(n, most) and seat_states(r + 1, capacity) <= budget:
             r += 1
     return r
 
