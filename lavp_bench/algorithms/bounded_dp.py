@@ -338,9 +338,9 @@ def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr): 
     at the front of ``alive``; returns how many.
 
     Why one table for all of a label's children, not one child's tables after another's: the reads
-    (``3^r x (2N+2)`` entries, fewer under seats, up to ~320 MB a table, so mostly cache misses) no longer wait on
-    each other's outcome. The same labels in 5-30 % less time (prob20e, Euclidean N=24 with 13-user
-    tables, Berlin N=20 at two seats; a noisy shared box)."""
+    (``3^r x (2N+2)`` entries, fewer under seats, up to ~320 MB a table, so mostly cache misses) no
+    longer wait on each other's outcome. The same labels in 5-30 % less time (prob20e, Euclidean
+    N=24 with 13-user tables, Berlin N=20 at two seats; a noisy shared box)."""
     tables, tpos, tpw, tadd, rank = bnd[4], bnd[5], bnd[6], bnd[7], bnd[8]
     dense = rank.shape[0] == 0
     kept = 0
