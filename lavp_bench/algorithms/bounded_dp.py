@@ -204,9 +204,11 @@ def _completion_table(dct, n, users, r, cap, h, rank):  # pragma: no cover - com
     users does too: still a relaxation). ``row(s)`` is ``s`` (``rank`` empty: ``3^r`` rows) or
     ``rank[s]``, the states within the seats numbered in order (:func:`_seat_rank`; the others
     have no row). Each row is found in float64 and stored rounded down (:func:`_down32`), so every
-    entry, built on rounded-down entries, stays at most the true value. (:func:`_tables` takes the
-    dense layout only where the seats do not bind on the table; a dense ``h`` under binding seats
-    keeps ``inf`` in the rows over them, which no route reaches and no label reads.)"""
+    entry, built on rounded-down entries, stays at most the true value. A compact fill skips the
+    states without a row before decoding them (Euclidean N=20, 14 users at two seats: 0.24 s a
+    table, not 0.40). (:func:`_tables` takes the dense layout only where the seats do not bind on
+    the table; a dense ``h`` under binding seats keeps ``inf`` in the rows over them, which no route
+    reaches and no label reads.)"""
     size, cp = 2 * n + 2, 2 * n + 1
     states = 3 ** r
     dense = rank.shape[0] == 0
@@ -220,14 +222,15 @@ def _completion_table(dct, n, users, r, cap, h, rank):  # pragma: no cover - com
     for j in range(size):
         h[last, j] = _down32(dct[cp, j])
     for s in range(states - 2, -1, -1):
+        if not dense and rank[s] < 0:  # over the seats: no row (most states at two seats)
+            continue
         onboard = 0
         x = s
         for i in range(r):
             onboard += x % 3 == 1
             x //= 3
         if onboard > cap:
-            if dense:
-                h[s, :] = np.inf
+            h[s, :] = np.inf
             continue
         row[:] = np.inf
         x = s
