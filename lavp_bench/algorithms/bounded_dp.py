@@ -265,12 +265,12 @@ def _compact_gain(r: int, cap: int) -> int:
     return r - dense
 
 
-def _seat_rank(r: int, cap: int | None) -> np.ndarray:
+def _seat_rank(r: int, cap: int) -> np.ndarray:
     """The row of each of the ``3^r`` statuses of a table's users in a compact table: the states
     with at most ``cap`` on board numbered in order, ``-1`` for the others (int32); empty where
     the seats do not bind on ``r`` users (the dense layout, row = state). At two seats and 14
     users 503,808 of 4,782,969 states are within them: the same memory as 12 users densely."""
-    if cap is None or cap >= r:
+    if cap >= r:
         return np.zeros(0, np.int32)
     ones = np.zeros(1, np.int8)  # users on board in each state, built digit by digit
     for _ in range(r):
