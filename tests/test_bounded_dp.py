@@ -82,9 +82,16 @@ def test_bounds_are_admissible_on_a_raw_matrix() -> None:
         a_in, _, in_cp, _ = _arc_bounds(d, n)
         assert in_cp + a_in[:, 0].sum() <= opt + 1e-9
         for tu in (2, 3, 4):
-            tables, tpos, _, tadd, rank = _tables(d, n, tu)
+            tables, tpos, _, tadd, rank, tcol = _tables(d, n, tu)
             assert tables.shape[0] >= 2 and (tpos >= 0).sum(axis=1).tolist() == [tu] * tables.shape[0]
-            assert _root_bound(d, n, a_in, in_cp, tables, tpos, tadd, rank) <= opt + 1e-9
+            # a column per spot of a user left out, one per table user (its pick-up and drop-off share
+            # it: a route stands on at most one of them), none at IS and CP
+            assert tables.shape[2] == 2 * n - tu and (tcol[:, [0, 2 * n + 1]] == -1).all()
+            for t in range(tables.shape[0]):
+                inside = tpos[t] >= 0
+                assert (tcol[t, 1:n + 1][inside] == tcol[t, n + 1:2 * n + 1][inside]).all()
+                assert sorted(np.unique(tcol[t, 1:2 * n + 1])) == list(range(2 * n - tu))
+            assert _root_bound(d, n, a_in, in_cp, tables, tpos, tadd, rank, tcol) <= opt + 1e-9
             assert solve_sequence_bounded(d, n, upper_bound=opt, table_users=tu)[0] == pytest.approx(opt)
 
 
@@ -217,7 +224,7 @@ def test_seat_bounds_are_admissible_at_every_reachable_label(kind: str, capacity
             continue
         order = list(rng.permutation(n))
         for tu in (2, 3, 4):
-            tables, tpos, tpw, tadd, rank = _tables(d, n, tu, order, capacity)
+            tables, tpos, tpw, tadd, rank, tcol = _tables(d, n, tu, order, capacity)
             assert tables.shape[0] >= 2
             for (s, j), exact in _completions(d, n, capacity).items():
                 st = np.array(s)
@@ -226,7 +233,7 @@ def test_seat_bounds_are_admissible_at_every_reachable_label(kind: str, capacity
                 for t in range(tables.shape[0]):
                     kept = tpos[t] >= 0
                     idx = table_row(int((st[kept] * tpw[t, tpos[t, kept]]).sum()), rank)
-                    v = tables[t, idx, j] + tadd[t, ~kept, st[~kept]].sum()
+                    v = tables[t, idx, tcol[t, j]] + tadd[t, ~kept, st[~kept]].sum()
                     assert v <= exact + 1e-9, (s, j, t, v, exact)
                     tight += bool(np.isfinite(exact) and v >= exact * (1 - 2.0 ** -22) - 1e-9)  # float32 tables
     assert tight > 0  # some bound is exact somewhere: the test can tell a bound that is too high
@@ -247,9 +254,9 @@ def test_capacitated_tables_bind() -> None:
     bind (the clustered case: the unlimited completion carries everyone). The first table leaves out
     the same user either way."""
     d = _clustered(5, np.random.default_rng(4))
-    free, fpos, _, _, _ = _tables(d, 5, 4, None, None)
+    free, fpos, _, _, _, _ = _tables(d, 5, 4, None, None)
     for k in (1, 2):
-        tab, tpos, _, _, rank = _tables(d, 5, 4, None, k)
+        tab, tpos, _, _, rank, _ = _tables(d, 5, 4, None, k)
         assert (tpos[0] == fpos[0]).all()
         within = free[0][rank >= 0]  # the compact rows: the states within the seats, in order
         assert tab.shape[1] == len(within) == seat_states(4, k) < 3 ** 4
@@ -275,8 +282,8 @@ def test_tables_under_seats_above_15_users_spread_over_both_orders() -> None:
     n = 16
     d = _matrix("euclid", n, np.random.default_rng(8))
     order = list(np.random.default_rng(9).permutation(n))
-    _, tpos, _, _, _ = _tables(d, n, 3, order, 2)
-    _, free, _, _, _ = _tables(d, n, 3, order, None)
+    _, tpos, _, _, _, _ = _tables(d, n, 3, order, 2)
+    _, free, _, _, _, _ = _tables(d, n, 3, order, None)
     kept = [tuple(np.flatnonzero(row >= 0)) for row in tpos]
     assert len(kept) == 10 == len(set(kept)) and all(len(k) == 3 for k in kept)
     assert free.shape[0] == 3

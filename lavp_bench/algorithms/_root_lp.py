@@ -89,9 +89,10 @@ def lagrangian(cost: np.ndarray, tail: np.ndarray, head: np.ndarray, nv: int, y_
     by = float(y_out.sum() + y_in.sum())
     for (arcs, lo, hi, _), y in zip(rows, y_rows):
         y = max(y, 0.0) if lo is not None else min(y, 0.0)
-        if y != 0.0:
+        side = lo if lo is not None else hi  # a row has a lower or an upper side
+        if y != 0.0 and side is not None:
             aty[arcs] += y
-            by += y * (lo if lo is not None else hi)
+            by += y * side
     rc = cost - aty
     return by + float(np.minimum(rc, 0.0).sum()), rc
 

@@ -70,15 +70,15 @@ __all__ = ["solve_sequence_bounded", "heuristic_tour", "capacity_ok", "BoundedSt
            "BoundsTooWeak", "closure",
            "DEFAULT_TABLE_USERS", "WIDE_TABLE_USERS", "default_table_users", "seat_states", "table_row"]
 
-#: Users per sub-instance completion table up to N=15, one more above (``3^r x (2N+2)`` entries:
-#: 10 -> 59,049 rows, ~7 MB at N=15; 11 -> 177,147 rows, ~30 MB at N=20; float32).
+#: Users per sub-instance completion table up to N=15, one more above (``3^r x (2N-r)`` entries:
+#: 10 -> 59,049 rows, ~5 MB at N=15; 11 -> 177,147 rows, ~21 MB at N=20; float32).
 DEFAULT_TABLE_USERS = 10
 #: From this N the tables take 12 users without seats too: the labels grow faster with N than a
 #: table's cost (3x per user, ~0.35 s per table at 12 users and N=20). Euclidean N=22 (seeds 0-1):
 #: 19-27 M labels against 55-138 M with 11 users (2.8-2.9 s against 4.3-8.9 s); N=20-21: about as
 #: many labels, ~1 s more to fill (``results/exact`` section 5b).
 WIDE_TABLE_USERS = 22
-#: From this N, with reduced costs, 13 users per table: their 6 tables take ~8 s to fill (~2 GB at
+#: From this N, with reduced costs, 13 users per table: their 6 tables take ~8 s to fill (~1.4 GB at
 #: N=25) but cut the labels 3-5x (prob25e 55 M against 132 M with 12, Euclidean N=24 seed 1 47 M
 #: against 242 M: 17.1 and 13.5 s to proof against ~20 and ~27 s).
 REDUCED_WIDE_TABLE_USERS = 24
@@ -90,7 +90,7 @@ REDUCED_WIDE_TABLE_USERS = 24
 #: and Paris N=20 at K=2: 2.9-17.7 s with 6 tables against 4.1-24.5 s with 10), while at four
 #: seats (12 users either way) 6 tables left Paris N=20 (no corner cutting) unproven in `auto`'s
 #: 30 s, where 10 proved it in 10.3 s. Memory per bound set: 10 tables within ``3^12`` rows at
-#: N=20 are 0.9 GB (float32, 42 columns each), 1.1 GB at N=25.
+#: N=20 are 0.6 GB (float32, 28 columns each), 0.8 GB at N=25 (38 columns).
 _MAX_TABLES = 3
 _MAX_TABLES_SEATS = 5
 _MAX_TABLES_COMPACT = 3
@@ -196,20 +196,28 @@ def _down32(x):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _completion_table(dct, n, users, r, cap, h, rank):  # pragma: no cover - compiled
-    """Fills ``h`` (float32 ``(rows, 2N+2)``) with h[row(s), j], the cheapest completion on the
-    closure (given transposed, ``dct[t, j] = dc[j, t]``) from spot ``j`` over the sub-instance
-    ``users`` (statuses ``s`` in base 3 over their positions) to CP, never more than ``cap`` of them
-    on board (the full route's completion keeps within ``cap`` seats, so its restriction to these
-    users does too: still a relaxation). ``row(s)`` is ``s`` (``rank`` empty: ``3^r`` rows) or
-    ``rank[s]``, the states within the seats numbered in order (:func:`_seat_rank`; the others
-    have no row). Each row is found in float64 and stored rounded down (:func:`_down32`), so every
-    entry, built on rounded-down entries, stays at most the true value. A compact fill skips the
-    states without a row before decoding them (Euclidean N=20, 14 users at two seats: 0.24 s a
-    table, not 0.40). (:func:`_tables` takes the dense layout only where the seats do not bind on
-    the table; a dense ``h`` under binding seats keeps ``inf`` in the rows over them, which no route
-    reaches and no label reads.)"""
-    size, cp = 2 * n + 2, 2 * n + 1
+def _completion_table(dct, n, users, r, cap, h, rank, ospot):  # pragma: no cover - compiled
+    """Fills ``h`` (float32 ``(rows, 2N - r)``) with the cheapest completion on the closure (given
+    transposed, ``dct[t, j] = dc[j, t]``) over the sub-instance ``users`` (statuses ``s`` in base 3
+    over their positions) to CP, never more than ``cap`` of them on board (the full route's
+    completion keeps within ``cap`` seats, so its restriction to these users does too: still a
+    relaxation), from each spot a route can stand on in state ``s``: column ``c < len(ospot)`` is
+    the spot ``ospot[c]`` of a user the table leaves out, column ``len(ospot) + i`` the spot of the
+    table's user ``i`` where its last event was (its pick-up while on board, its drop-off once
+    delivered; 0 while it waits, a column no route reads). ``row(s)`` is ``s`` (``rank`` empty:
+    ``3^r`` rows) or ``rank[s]``, the states within the seats numbered in order
+    (:func:`_seat_rank`; the others have no row). Each row is found in float64 and stored rounded
+    down (:func:`_down32`), so every entry, built on rounded-down entries, stays at most the true
+    value. A compact fill skips the states without a row before decoding them (Euclidean N=20, 14
+    users at two seats: 0.24 s a table, not 0.40). (:func:`_tables` takes the dense layout only
+    where the seats do not bind on the table; a dense ``h`` under binding seats keeps ``inf`` in
+    the rows over them, which no route reaches and no label reads.)
+
+    Why only the spots a route can stand on: a table user's pick-up and drop-off were two columns of
+    which at most one is ever read, and none before its pick-up; the outside users' spots stay a
+    contiguous block (``go``), so their part of the row remains one vectorisable loop."""
+    cp = 2 * n + 1
+    no = ospot.shape[0]
     states = 3 ** r
     dense = rank.shape[0] == 0
     pw = np.empty(r, np.int64)
@@ -217,37 +225,61 @@ def _completion_table(dct, n, users, r, cap, h, rank):  # pragma: no cover - com
     for i in range(r):
         pw[i] = p
         p *= 3
-    row = np.empty(size)
+    go = np.empty((2 * n + 2, no))  # go[t, c] = dc[ospot[c], t]: the outside block, contiguous per event
+    for t in range(2 * n + 2):
+        for c in range(no):
+            go[t, c] = dct[t, ospot[c]]
+    row = np.empty(no)
+    trow = np.empty(r)  # the table users' part of the row, for the ``nt`` picked up so far
+    dig = np.empty(r, np.int64)
+    tl = np.empty(r, np.int64)  # those users' positions and spots
+    tsp = np.empty(r, np.int64)
     last = states - 1 if dense else rank[states - 1]
-    for j in range(size):
-        h[last, j] = _down32(dct[cp, j])
+    for c in range(no):
+        h[last, c] = _down32(dct[cp, ospot[c]])
+    for i in range(r):
+        h[last, no + i] = _down32(dct[cp, 1 + n + users[i]])
     for s in range(states - 2, -1, -1):
         if not dense and rank[s] < 0:  # over the seats: no row (most states at two seats)
             continue
         onboard = 0
+        nt = 0
         x = s
         for i in range(r):
-            onboard += x % 3 == 1
+            dig[i] = x % 3
             x //= 3
+            if dig[i] == 1:
+                onboard += 1
+            if dig[i] != 0:
+                tl[nt] = i
+                tsp[nt] = 1 + users[i] if dig[i] == 1 else 1 + n + users[i]
+                trow[nt] = np.inf
+                nt += 1
         if onboard > cap:
             h[s, :] = np.inf
             continue
-        row[:] = np.inf
-        x = s
+        for c in range(no):
+            row[c] = np.inf
         for i in range(r):
-            sti = x % 3
-            x //= 3
+            sti = dig[i]
             if sti == 2 or (sti == 0 and onboard >= cap):
                 continue
             t = 1 + users[i] if sti == 0 else 1 + n + users[i]
             nxt = s + pw[i]
-            val = np.float64(h[nxt if dense else rank[nxt], t])
+            val = np.float64(h[nxt if dense else rank[nxt], no + i])
+            g = go[t]
+            for c in range(no):
+                row[c] = min(row[c], g[c] + val)
             col = dct[t]
-            for j in range(size):
-                row[j] = min(row[j], col[j] + val)
+            for q in range(nt):
+                trow[q] = min(trow[q], col[tsp[q]] + val)
         at = s if dense else rank[s]
-        for j in range(size):
-            h[at, j] = _down32(row[j])
+        for c in range(no):
+            h[at, c] = _down32(row[c])
+        for i in range(r):
+            h[at, no + i] = 0.0
+        for q in range(nt):
+            h[at, no + tl[q]] = _down32(trow[q])
 
 
 def seat_states(r: int, cap: int) -> int:
@@ -306,7 +338,7 @@ def _label_sums(st, n, bnd, tidx, tsum):  # pragma: no cover - compiled
     """A label's additive in/out-arc sums over its users' statuses ``st`` and, per completion
     table, its row index and the detour terms of the users the table leaves out (``tidx``,
     ``tsum``, filled in place), under the bound set ``bnd`` (:func:`_bound_set`)."""
-    a_in, b_out, in_cp, _, _, tpos, tpw, tadd, _ = bnd
+    a_in, b_out, in_cp, tpos, tpw, tadd = bnd[0], bnd[1], bnd[2], bnd[5], bnd[6], bnd[7]
     in_s = in_cp
     out_s = 0.0
     for m in range(n):
@@ -341,10 +373,10 @@ def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr): 
     at the front of ``alive``; returns how many.
 
     Why one table for all of a label's children, not one child's tables after another's: the reads
-    (``3^r x (2N+2)`` entries, fewer under seats, up to ~320 MB a table, so mostly cache misses) no
+    (``3^r x (2N-r)`` entries, fewer under seats, up to ~240 MB a table, so mostly cache misses) no
     longer wait on each other's outcome. The same labels in 5-30 % less time (prob20e, Euclidean
     N=24 with 13-user tables, Berlin N=20 at two seats; a noisy shared box)."""
-    tables, tpos, tpw, tadd, rank = bnd[4], bnd[5], bnd[6], bnd[7], bnd[8]
+    tables, tpos, tpw, tadd, rank, tcol = bnd[4], bnd[5], bnd[6], bnd[7], bnd[8], bnd[9]
     dense = rank.shape[0] == 0
     kept = 0
     for q in range(n_alive):
@@ -355,7 +387,7 @@ def _table_pass(t, bnd, tidx_t, tsum_t, st, ctg, cc, clb, alive, n_alive, thr): 
             idx += tpw[t, tpos[t, m]]
         if not dense:
             idx = rank[idx]
-        v = tables[t, idx, ctg[m]] + tsum_t - tadd[t, m, sm] + tadd[t, m, sm + 1]
+        v = tables[t, idx, tcol[t, ctg[m]]] + tsum_t - tadd[t, m, sm] + tadd[t, m, sm + 1]
         if v > clb[m]:
             clb[m] = v
         if cc[m] + clb[m] <= thr:
@@ -620,15 +652,16 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     (``-1``: not in the table), the powers of 3 per position, each table's additive detour terms
     ``(T, N, 3)`` for the users it leaves out and the rows of the states (:func:`_seat_rank`: empty
     without binding seats, where a state is its own row; under them only the states within the
-    seats have a row, all the tables' the same).
+    seats have a row, all the tables' the same) and each table's column of each spot (``(T, 2N+2)``,
+    :func:`_completion_table`; ``-1`` at IS and CP, where no table is read).
 
     Why spread: users next to each other in a tour are near each other, and leaving out a whole
     neighbourhood loses its whole cost (Euclidean N=20: 6-11x more labels than spread).
     """
     r = min(n, table_users)
     if r <= 0:
-        return (np.zeros((0, 1, 2 * n + 2), np.float32), np.full((0, n), -1, np.int64), np.ones((0, 1), np.int64),
-                np.zeros((0, n, 3)), np.zeros(0, np.int32))
+        return (np.zeros((0, 1, 2 * n), np.float32), np.full((0, n), -1, np.int64), np.ones((0, 1), np.int64),
+                np.zeros((0, n, 3)), np.zeros(0, np.int32), np.full((0, 2 * n + 2), -1, np.int64))
     drop = n - r
     seats = seats_bind(capacity, n)
     cap = r if capacity is None else min(int(capacity), r)
@@ -650,17 +683,21 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     rank = _seat_rank(r, cap)
     # float32, rounded down: half the memory and cache misses of float64, and still admissible
     rows = 3 ** r if rank.shape[0] == 0 else int(rank.max()) + 1  # the kernels write every row the rank names
-    tabs = np.empty((len(blocks), rows, 2 * n + 2), np.float32)
+    tabs = np.empty((len(blocks), rows, 2 * n - r), np.float32)
     tpos = np.full((len(blocks), n), -1, np.int64)
     tadd = np.zeros((len(blocks), n, 3))
+    tcol = np.full((len(blocks), 2 * n + 2), -1, np.int64)  # IS and CP: no column (no label stands there)
     for t, block in enumerate(blocks):
         users = np.array([u for u in range(n) if u not in block], dtype=np.int64)
+        ospot = np.array([v for u in block for v in (1 + u, 1 + n + u)], dtype=np.int64)
         tpos[t, users] = np.arange(r)
+        tcol[t, ospot] = np.arange(len(ospot))
+        tcol[t, 1 + users] = tcol[t, 1 + n + users] = len(ospot) + np.arange(r)
         for u in block:
             tadd[t, u] = det[u]
-        _completion_table(dct, n, users, r, cap, tabs[t], rank)
+        _completion_table(dct, n, users, r, cap, tabs[t], rank, ospot)
     tpw = np.tile(3 ** np.arange(r, dtype=np.int64), (len(blocks), 1))
-    return tabs, tpos, tpw, tadd, rank
+    return tabs, tpos, tpw, tadd, rank, tcol
 
 
 def _bound_set(c: np.ndarray, n: int, table_users: int, order: list[int] | None,
@@ -704,7 +741,7 @@ def default_table_users(n: int, capacity: int | None = None, reduced: bool = Fal
 
 
 def _root_bound(d: np.ndarray, n: int, a_in: np.ndarray, in_cp: float, tables: np.ndarray, tpos: np.ndarray,
-                tadd: np.ndarray, rank: np.ndarray) -> float:
+                tadd: np.ndarray, rank: np.ndarray, tcol: np.ndarray) -> float:
     """The bound at IS: the cheapest first pick-up plus the best bound after it (the detours assume
     a route that has left IS, so the tables are read after the first step, as the DP does)."""
     best = math.inf
@@ -713,7 +750,7 @@ def _root_bound(d: np.ndarray, n: int, a_in: np.ndarray, in_cp: float, tables: n
         lb = in_all - a_in[m, 0] + a_in[m, 1]
         for t in range(tables.shape[0]):
             idx = table_row(3 ** int(tpos[t, m]) if tpos[t, m] >= 0 else 0, rank)
-            lb = max(lb, float(tables[t, idx, 1 + m] + tadd[t, :, 0].sum() - tadd[t, m, 0] + tadd[t, m, 1]))
+            lb = max(lb, float(tables[t, idx, tcol[t, 1 + m]] + tadd[t, :, 0].sum() - tadd[t, m, 0] + tadd[t, m, 1]))
         best = min(best, float(d[0, 1 + m]) + lb)
     return best
 
@@ -828,7 +865,7 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     costs = [d] if reduced is None else [d, reduced.weighted(d)]
     base = [0.0] if reduced is None else [0.0, (1.0 - REDUCED_WEIGHT) * reduced.bound]
     bsets = tuple(_bound_set(c, n, table_users, order, capacity) for c in costs)
-    roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7], bs[8]) for c, b, bs in zip(costs, base, bsets)]
+    roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7], bs[8], bs[9]) for c, b, bs in zip(costs, base, bsets)]
     root = max(roots)
     if upper_bound is not None:
         ubs, source = [float(upper_bound)], "given"
