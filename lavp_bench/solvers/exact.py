@@ -169,10 +169,11 @@ REDUCED_COSTS_USERS = DEFAULT_MAX_USERS
 QUICK_BOUNDED_LABELS = 5_000_000
 QUICK_ROOT_GAP = 0.14
 #: ... above the DP's range under binding seats, the share of the time left: there branch-and-cut's
-#: capacity cuts are weak (Euclidean N=15-20, K=2-4: gaps 5.7-8.8 % after 60 s, results/seats
-#: section 2) while the seat-aware bounded DP proves (7 of 8 at N=20; one needed 51 M labels, over
-#: a quarter of 60 s).
-BOUNDED_SEATS_SHARE = 0.5
+#: capacity cuts are weak (Euclidean N=15-20, K=2-4: unproven after 60 s at gaps of 5.7-14.4 %,
+#: results/seats/exact_bc.md) while the seat-aware bounded DP proves (every Euclidean and city
+#: instance at N=20, K=2-4, alone in 1.3-13 s). With half of `bench seats`' 30 s it left Paris N=20
+#: (no corner cutting) at two seats unproven, which took it 12-13 s alone.
+BOUNDED_SEATS_SHARE = 0.75
 #: Labels the bounded DP may generate at most above the plain DP's range (~45 s, ~1 GB on the
 #: project's 2-core box, where it generates ~3 M labels a second under seats, ~13-15 M without).
 BOUNDED_MAX_GENERATED = 300_000_000
