@@ -86,17 +86,20 @@ def test_bounded_dp_with_reduced_costs_keeps_the_optimum_and_prunes_more(kind, n
             assert is_valid_sequence(seq, n) and capacity_ok(seq, n, capacity)
             assert stats["generated"] <= plain[2]["generated"]
             assert plain[2]["root_bound"] - 1e-9 <= stats["root_bound"] <= opt + 1e-9
-            assert stats["reduced_bound"] == red.bound and stats["tables"] == 2 * plain[2]["tables"]
+            assert stats["reduced_bound"] == red.bound and stats["root_bound_reduced"] >= red.bound - 1e-9
+            # the reduced costs' set has no tables; the matrix's gets more of them (not under binding seats)
+            more = stats["tables"] > plain[2]["tables"]
+            assert more if capacity is None else stats["tables"] == plain[2]["tables"]
 
 
 def test_reduced_costs_cut_the_labels():
-    """On a Euclidean draw of 12 users with small tables the reduced costs cut the labels by more
-    than half (786,202 to 141,149 when written)."""
+    """On a Euclidean draw of 12 users with small tables the reduced costs cut the labels more than
+    tenfold (786,202 to 9,907 when written; 141,149 with the bound set of 0.5 d + 0.5 rc before)."""
     d = draw_euclidean(12, 2, size=100)
     red, _, _ = root_reduced_costs(d, 12, time_limit=30.0)
     plain = solve_sequence_bounded(d, 12, table_users=4)[2]["generated"]
     with_lp = solve_sequence_bounded(d, 12, table_users=4, reduced=red)[2]["generated"]
-    assert with_lp < 0.5 * plain, (with_lp, plain)
+    assert with_lp < 0.1 * plain, (with_lp, plain)
 
 
 @pytest.mark.parametrize("capacity", [None, 2])
@@ -109,9 +112,9 @@ def test_the_order_of_the_bound_sets_changes_no_label(capacity):
     d = draw_euclidean(n, 3, size=100)
     red, _, _ = root_reduced_costs(d, n, time_limit=30.0, capacity=capacity)
     ub, _ = bd.heuristic_tour(d, n, capacity=capacity)
-    costs = np.stack([d, red.weighted(d)])
-    base = np.array([0.0, (1.0 - bd.REDUCED_WEIGHT) * red.bound])
-    bsets = tuple(bd._bound_set(c, n, 4, None, capacity) for c in costs)
+    costs = np.stack([d, np.asarray(red.reduced, np.float64)])
+    base = np.array([0.0, red.bound])
+    bsets = tuple(bd._bound_set(c, n, 4, None, capacity) for c in costs)  # both with tables: two orders to read
     cap = n if capacity is None else capacity
     runs = [bd._kernel(n, cap, ub, costs, base, bsets, np.array(order, np.int64), np.inf, np.inf)
             for order in ((0, 1), (1, 0))]
@@ -173,4 +176,4 @@ def test_warm_up_loads_the_reduced_cost_kernels():
     from lavp_bench.model.solver import parse_spec
 
     out = parse_spec(f"exact:{ExactSolver.warmup[-1]}").build().solve(_tiny(), seed=0)
-    assert out.proven_optimal and "root_lp" in out.stats and out.stats["tables"] == 2
+    assert out.proven_optimal and "root_lp" in out.stats and "root_bound_reduced" in out.stats

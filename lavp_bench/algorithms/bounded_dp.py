@@ -42,15 +42,16 @@ table read only for those the ones before left.
 
 **Reduced costs** (``reduced``, :class:`ReducedCosts`): an LP relaxation with row duals ``y`` proves
 ``cost(seq) >= L + rc(seq)`` for every sequence, ``L`` its Lagrangian bound and ``rc >= 0`` the
-reduced costs of the arcs. So does any mix: ``cost >= (1 - w) L + [w cost + (1 - w) rc](seq)``.
-The kernel then runs a second bound set, the same three bounds on the arc costs ``w d + (1 - w) rc``
-(:data:`REDUCED_WEIGHT`), beside the matrix's. Each label keeps, per set, the least cost of the
-paths that reach it (the matrix's with its predecessor, for the walk back), and is pruned when
-either set's cost plus completion bound passes ``UB`` (less the set's constant). Each is a lower
-bound on every sequence through the label, so an optimal sequence's labels still stay; with
-the second set the labels are a subset of those without it. Its root bound is the LP's, or
-above it where the tables add: on Dumitrescu N=20 and Euclidean N=20-23 draws 3.3-9.7 % below
-the optimum instead of 9.2-21.0 % (``results/exact`` section 5c).
+reduced costs of the arcs. The kernel then runs a second bound set beside the matrix's: the
+arc sums on ``rc`` against ``UB - L`` (no tables: on ``rc`` alone they add nothing to ``L``, as
+``rc`` is 0 along the LP's support), while the matrix's set gets twice the tables
+(:data:`_MAX_TABLES_REDUCED`). Each label keeps, per set, the least cost of the paths that reach
+it (the matrix's with its predecessor, for the walk back), and is pruned when either set's cost
+plus completion bound passes ``UB`` (less the set's constant). Each is a lower bound on every
+sequence through the label, so an optimal sequence's labels still stay; with the second set the
+labels are a subset of those without it. Its root bound is the LP's: on Dumitrescu N=20-25 and
+Euclidean N=20-25 draws 4.2-9.1 % below the optimum, against 9.2-21.0 % for the matrix's tables
+(``results/exact`` section 5c).
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ from numba import njit, objmode
 from .sequencing import DEFAULT_MAX_USERS, seats_bind
 
 __all__ = ["solve_sequence_bounded", "heuristic_tour", "capacity_ok", "BoundedStats", "LabelBudgetExceeded",
-           "ReducedCosts", "REDUCED_WEIGHT",
+           "ReducedCosts",
            "BoundsTooWeak", "closure",
            "DEFAULT_TABLE_USERS", "WIDE_TABLE_USERS", "default_table_users", "seat_states", "table_row"]
 
@@ -92,6 +93,13 @@ REDUCED_WIDE_TABLE_USERS = 24
 #: 30 s, where 10 proved it in 10.3 s. Memory per bound set: 10 tables within ``3^12`` rows at
 #: N=20 are 0.6 GB (float32, 28 columns each), 0.8 GB at N=25 (38 columns).
 _MAX_TABLES = 3
+#: ... beside the reduced costs' arc sums (no binding seats): the matrix's set gets the tables of
+#: both. Against 3 on the matrix and 3 on ``0.5 d + 0.5 rc`` (the bound set before), labels to
+#: proof (one-off ``_kernel`` runs, 12 users at N=20-23, 13 at N=24-25): prob20e 23 -> 21 M,
+#: Euclidean N=20-23 5.5-21 -> 2.6-14 M; prob25b over 600 M -> 198 M, prob25c 508 -> 235 M,
+#: prob25e 55 -> 68 M, Euclidean N=24 seeds 0-1 371 / 47 -> 104 / 6.6 M, N=25 seeds 0-1 428 / over
+#: 600 -> 200 / 407 M (9 tables: no better), in 0.3-0.6x the seconds (prob25e 1.0x).
+_MAX_TABLES_REDUCED = 6
 _MAX_TABLES_SEATS = 5
 _MAX_TABLES_COMPACT = 3
 #: At most this many users more per compact table than the dense default: the rank (:func:`_seat_rank`,
@@ -102,11 +110,6 @@ _MAX_COMPACT_GAIN = 2
 #: while the longer search (~1 s at N=20) is small beside the DP's seconds there.
 _SEARCH_ITERATIONS = 50
 _SEARCH_ITERATIONS_SEATS = 1000
-#: The matrix's share in the reduced-cost bound set's arc costs (:meth:`ReducedCosts.weighted`): the
-#: LP's reduced costs alone are 0 along the LP's support, so their tables add nothing to its bound;
-#: half and half, the tables see both. Labels to proof with the reduced set's tables alone (12 users):
-#: prob20e 50 / 35 / 29 M at 0.4 / 0.5 / 0.6, prob25e 208 / 182 / 223 M.
-REDUCED_WEIGHT = 0.5
 _EMPTY = np.int64(-1)
 _CLOCK_EVERY = (1 << 20) - 1  # the kernel reads the clock every 2^20 labels (~0.1 s), where it has a deadline
 _MIX = np.int64(0x9E3779B97F4A7C1)  # odd multiplier of the label hash (Fibonacci hashing)
@@ -122,15 +125,6 @@ class ReducedCosts:
 
     bound: float
     reduced: np.ndarray
-
-    def weighted(self, d: np.ndarray) -> np.ndarray:
-        """The arc costs of the reduced-cost bound set: :data:`REDUCED_WEIGHT` of ``d`` and the rest of
-        ``reduced`` (inf where either is), whose sequences cost at least ``(1 - REDUCED_WEIGHT) *
-        bound`` less than their cost in ``d``."""
-        w = REDUCED_WEIGHT
-        with np.errstate(invalid="ignore"):
-            m = w * np.asarray(d, np.float64) + (1.0 - w) * self.reduced
-        return np.where(np.isfinite(m), m, np.inf)
 
 
 class BoundedStats(dict):
@@ -644,8 +638,9 @@ def _detours(dc: np.ndarray, n: int, capacity: int | None = None) -> np.ndarray:
 
 
 def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = None,
-            capacity: int | None = None) -> tuple[np.ndarray, ...]:
-    """Sub-instance completion tables, each leaving out ``N - table_users`` users spread evenly over
+            capacity: int | None = None, per_order: int | None = None) -> tuple[np.ndarray, ...]:
+    """Sub-instance completion tables, ``per_order`` of them (None: :data:`_MAX_TABLES`, more under
+    binding seats) each leaving out ``N - table_users`` users spread evenly over
     ``order`` (the users by their pick-up in a good tour; None: by index), each table shifted
     against the others (under binding seats, above N=15, as many more spread over the users by index),
     each within ``capacity`` seats (None: unlimited); their users' positions
@@ -665,8 +660,9 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     drop = n - r
     seats = seats_bind(capacity, n)
     cap = r if capacity is None else min(int(capacity), r)
-    per_order = (_MAX_TABLES if not seats else _MAX_TABLES_COMPACT if _compact_gain(r, cap) >= 2
-                 else _MAX_TABLES_SEATS)
+    if per_order is None:
+        per_order = (_MAX_TABLES if not seats else _MAX_TABLES_COMPACT if _compact_gain(r, cap) >= 2
+                     else _MAX_TABLES_SEATS)
     count = min(per_order, n) if drop else 1
     orders = [list(range(n)) if order is None else list(order)]
     if seats and order is not None and n > DEFAULT_MAX_USERS:  # neither order wins everywhere under seats, both
@@ -701,10 +697,10 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
 
 
 def _bound_set(c: np.ndarray, n: int, table_users: int, order: list[int] | None,
-               capacity: int | None) -> tuple[Any, ...]:
+               capacity: int | None, per_order: int | None = None) -> tuple[Any, ...]:
     """One bound set of the kernel on arc costs ``c``: the arc sums (:func:`_arc_bounds`) and the
     completion tables (:func:`_tables`)."""
-    return (*_arc_bounds(c, n, capacity), *_tables(c, n, table_users, order, capacity))
+    return (*_arc_bounds(c, n, capacity), *_tables(c, n, table_users, order, capacity, per_order))
 
 
 def table_row(state: int, rank: np.ndarray) -> int:
@@ -862,9 +858,12 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
             order = [v - 1 for v in seq0 if 1 <= v <= n]
     if table_users is None:
         table_users = default_table_users(n, capacity, reduced is not None)
-    costs = [d] if reduced is None else [d, reduced.weighted(d)]
-    base = [0.0] if reduced is None else [0.0, (1.0 - REDUCED_WEIGHT) * reduced.bound]
-    bsets = tuple(_bound_set(c, n, table_users, order, capacity) for c in costs)
+    # with reduced costs: the matrix's tables, twice as many, and the reduced costs' arc sums (module docstring)
+    costs = [d] if reduced is None else [d, np.asarray(reduced.reduced, np.float64)]
+    base = [0.0] if reduced is None else [0.0, float(reduced.bound)]
+    many = _MAX_TABLES_REDUCED if reduced is not None and not seats_bind(capacity, n) else None
+    bsets = (_bound_set(d, n, table_users, order, capacity, many),
+             *(_bound_set(c, n, 0, None, capacity) for c in costs[1:]))
     roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7], bs[8], bs[9]) for c, b, bs in zip(costs, base, bsets)]
     root = max(roots)
     if upper_bound is not None:
