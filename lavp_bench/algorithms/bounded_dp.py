@@ -49,9 +49,9 @@ arc sums on ``rc`` against ``UB - L`` (no tables: on ``rc`` alone they add nothi
 it (the matrix's with its predecessor, for the walk back), and is pruned when either set's cost
 plus completion bound passes ``UB`` (less the set's constant). Each is a lower bound on every
 sequence through the label, so an optimal sequence's labels still stay; with the second set the
-labels are a subset of those without it. Its root bound is the LP's: on Dumitrescu N=20-25 and
-Euclidean N=20-25 draws 4.2-9.1 % below the optimum, against 9.2-21.0 % for the matrix's tables
-(``results/exact`` section 5c).
+labels are a subset of those without it. Its root bound is the LP's: 4.2-9.9 % below the
+optimum (or the BKS) on Dumitrescu prob20e and N=25 and Euclidean N=20-25 draws, against 9.2-21.0 %
+for the matrix's tables (``results/exact`` section 5c).
 """
 
 from __future__ import annotations
@@ -208,8 +208,9 @@ def _completion_table(dct, n, users, r, cap, h, rank, ospot):  # pragma: no cove
     the rows over them, which no route reaches and no label reads.)
 
     Why only the spots a route can stand on: a table user's pick-up and drop-off were two columns of
-    which at most one is ever read, and none before its pick-up; the outside users' spots stay a
-    contiguous block (``go``), so their part of the row remains one vectorisable loop."""
+    which at most one is ever read, and none before its pick-up. That is 29-38 % less memory (N=15-25)
+    in the same fill time (its successor reads dominate, not the columns); the outside users' spots
+    stay a contiguous block (``go``), so their part of the row remains one vectorisable loop."""
     cp = 2 * n + 1
     no = ospot.shape[0]
     states = 3 ** r

@@ -154,7 +154,7 @@ BOUNDED_SHARE = 0.25
 BOUNDED_TIME_SHARE = 0.1
 #: ... with the root LP's reduced costs (above the DP's range, no binding seats, where SCIP and HiGHS
 #: are installed): their second bound set proves where the matrix's alone gave up (Dumitrescu
-#: prob20e, prob25e, Euclidean N=24), in 5-30 s (results/exact/README.md section 5c).
+#: prob20e, prob25b, c and e, Euclidean N=24-25 draws), in 2-18 s (results/exact/README.md section 5c).
 BOUNDED_REDUCED_SHARE = 0.5
 #: The root LP for those reduced costs (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`)
 #: gets this share of the time left, at most :data:`ROOT_LP_SECONDS` (it converged in 0.2-2.8 s at
