@@ -79,7 +79,7 @@ DEFAULT_TABLE_USERS = 10
 #: 19-27 M labels against 55-138 M with 11 users (2.8-2.9 s against 4.3-8.9 s); N=20-21: about as
 #: many labels, ~1 s more to fill (``results/exact`` section 5b).
 WIDE_TABLE_USERS = 22
-#: From this N, with reduced costs, 13 users per table: their 6 tables take ~8 s to fill (~1.4 GB at
+#: From this N, with reduced costs, 13 users per table: their 6 tables take ~3-5 s to fill (~1.4 GB at
 #: N=25) but cut the labels 3-5x (prob25e 55 M against 132 M with 12, Euclidean N=24 seed 1 47 M
 #: against 242 M: 17.1 and 13.5 s to proof against ~20 and ~27 s).
 REDUCED_WIDE_TABLE_USERS = 24
@@ -98,7 +98,7 @@ _MAX_TABLES = 3
 #: proof (one-off ``_kernel`` runs, 12 users at N=20-23, 13 at N=24-25): prob20e 23 -> 21 M,
 #: Euclidean N=20-23 5.5-21 -> 2.6-14 M; prob25b over 600 M -> 198 M, prob25c 508 -> 235 M,
 #: prob25e 55 -> 68 M, Euclidean N=24 seeds 0-1 371 / 47 -> 104 / 6.6 M, N=25 seeds 0-1 428 / over
-#: 600 -> 200 / 407 M (9 tables: no better), in 0.3-0.6x the seconds (prob25e 1.0x).
+#: 600 -> 200 / 407 M (9 tables: no better), in 0.3-1.0x the seconds (the least at N=24-25).
 _MAX_TABLES_REDUCED = 6
 _MAX_TABLES_SEATS = 5
 _MAX_TABLES_COMPACT = 3
