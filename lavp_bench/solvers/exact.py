@@ -23,7 +23,7 @@ Sequencing methods (option ``method``):
 - ``auto`` (default): the bounded DP first for ``1 <= N <= bounded_users`` (25; N=1 too, so the
   one-user warm-up instance loads its numba kernels), within a label budget
   (:func:`bounded_budget`: a quarter of the DP's time within the DP's range, so an attempt
-  that gives up costs at most ~1.25x the DP; above it a tenth of the time left, half under binding
+  that gives up costs at most ~1.25x the DP; above it a tenth of the time left, three quarters under binding
   seats (:func:`bounded_seconds`), and at most :data:`BOUNDED_MAX_GENERATED` labels; above it, too, not at all when its root bound lies over
   :data:`BOUNDED_MAX_ROOT_GAP` below its heuristic tour, seats unless they bind). Above the DP's
   range (``reduced_users``) without binding seats that attempt is a quick one
