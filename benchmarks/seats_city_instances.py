@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lavp_bench.experiments.seats import SEATS_FULL, SeatsConfig, seat_sets
+from lavp_bench.experiments.seats import Seats, SeatsConfig
 
 
 def main() -> None:
@@ -25,13 +25,10 @@ def main() -> None:
     cfg = SeatsConfig(sets=("city",), city_users=tuple(int(v) for v in a.users.split(",")))
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    written = 0
-    for base in seat_sets(cfg)["city"]:
-        for k in SEATS_FULL.capacities:
-            inst = base if k is None else base.with_capacity(k, name=f"{base.name}-k{k}")
-            inst.save(out / f"{inst.name}.json")
-            written += 1
-    print(f"wrote {written} instances to {out}")
+    runs = Seats(cfg, command="").instances()["city"]  # bench seats' own (instance, base, capacity)
+    for inst, _, _ in runs:
+        inst.save(out / f"{inst.name}.json")
+    print(f"wrote {len(runs)} instances to {out}")
 
 
 if __name__ == "__main__":

@@ -95,7 +95,8 @@ REDUCED_WIDE_TABLE_USERS = 24
 _MAX_TABLES = 3
 #: ... beside the reduced costs' arc sums (no binding seats): the matrix's set gets the tables of
 #: both. Against 3 on the matrix and 3 on ``0.5 d + 0.5 rc`` (the bound set before), labels to
-#: proof (one-off ``_kernel`` runs, 12 users at N=20-23, 13 at N=24-25): prob20e 23 -> 21 M,
+#: proof (one-off ``_kernel`` runs at ``d29f2eb`` on the project's 2-core box, the same tours, 12 users
+#: at N=20-23, 13 at N=24-25): prob20e 23 -> 21 M,
 #: Euclidean N=20-23 5.5-21 -> 2.6-14 M; prob25b over 600 M -> 198 M, prob25c 508 -> 235 M,
 #: prob25e 55 -> 68 M, Euclidean N=24 seeds 0-1 371 / 47 -> 104 / 6.6 M, N=25 seeds 0-1 428 / over
 #: 600 -> 200 / 407 M (9 tables: no better), in 0.3-1.0x the seconds (the least at N=24-25).
@@ -863,8 +864,9 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     costs = [d] if reduced is None else [d, np.asarray(reduced.reduced, np.float64)]
     base = [0.0] if reduced is None else [0.0, float(reduced.bound)]
     many = _MAX_TABLES_REDUCED if reduced is not None and not seats_bind(capacity, n) else None
-    bsets = (_bound_set(d, n, table_users, order, capacity, many),
-             *(_bound_set(c, n, 0, None, capacity) for c in costs[1:]))
+    bsets: tuple[tuple[Any, ...], ...] = (_bound_set(d, n, table_users, order, capacity, many),)
+    if reduced is not None:  # the reduced costs' arc sums only
+        bsets += (_bound_set(costs[1], n, 0, None, capacity),)
     roots = [b + _root_bound(c, n, bs[0], bs[2], bs[4], bs[5], bs[7], bs[8], bs[9]) for c, b, bs in zip(costs, base, bsets)]
     root = max(roots)
     if upper_bound is not None:
