@@ -14,6 +14,7 @@ from lavp_bench.algorithms.bounded_dp import (
     LabelBudgetExceeded,
     _arc_bounds,
     _down32,
+    _group_by_state,
     _root_bound,
     _tables,
     capacity_ok,
@@ -325,3 +326,35 @@ def test_default_table_users_grow_with_n_and_seats():
     assert default_table_users(20, 20) == 11  # seats that cannot bind change nothing
     # with the root LP's reduced costs: 12 above the DP's range, 13 from REDUCED_WIDE_TABLE_USERS
     assert [default_table_users(n, reduced=True) for n in (15, 16, 23, 24, 25)] == [10, 12, 12, 13, 13]
+
+
+def test_group_by_state_puts_equal_states_together_in_order():
+    """A layer's order: a permutation, each state's labels contiguous and in their own order, the
+    states in the order first met (the kernel expands a layer one state at a time)."""
+    rng = np.random.default_rng(3)
+    for k in (0, 1, 7, 200, 5000):
+        keys = rng.integers(0, max(1, k // 3), size=k).astype(np.int64) * 3 ** 9
+        perm = _group_by_state(keys, k)
+        assert sorted(perm.tolist()) == list(range(k))
+        runs = [list(g) for _, g in itertools.groupby(perm.tolist(), key=lambda q: keys[q])]
+        assert len(runs) == len(set(keys.tolist()))  # one run per state
+        assert all(run == sorted(run) for run in runs)
+        assert [keys[run[0]] for run in runs] == list(dict.fromkeys(keys.tolist()))
+
+
+@pytest.mark.parametrize("n,capacity", [(4, None), (5, None), (5, 2), (6, 1), (6, 3)])
+def test_without_pruning_every_reachable_label_is_kept_once(n: int, capacity: int | None) -> None:
+    """With no upper bound nothing is pruned, so the labels are exactly the reachable ``(statuses,
+    last user)`` pairs within the seats, each once (grouped expansion neither loses nor repeats
+    one), and the optimum is the DP's."""
+    d = _matrix("euclid", n, np.random.default_rng(n))
+    cap = n if capacity is None else capacity
+    expected = 0
+    for st in itertools.product(range(3), repeat=n):
+        if sum(st) == 0 or st.count(1) > cap:
+            continue
+        # the last event was user m's: the state before it must be within the seats too
+        expected += sum(1 for m in range(n) if st[m] == 1 or (st[m] == 2 and st.count(1) + 1 <= cap))
+    cost, _, stats = solve_sequence_bounded(d, n, upper_bound=np.inf, capacity=capacity, table_users=3)
+    assert stats["labels"] == expected
+    assert cost == pytest.approx(solve_sequence_dp(d, n, capacity=capacity)[0])

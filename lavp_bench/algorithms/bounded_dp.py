@@ -5,7 +5,8 @@ labels ``(users' statuses, last user acted on)``. Most of them cannot lie on an 
 :func:`solve_sequence_bounded` runs the same recursion forward, layer by layer (layer ``k`` =
 ``k`` events done), but keeps a label only when its cost so far plus an admissible lower bound on
 its completion stays within an upper bound ``UB`` (the cost of a heuristic tour, or one the caller
-passes). Labels live in per-layer hash tables, so memory follows the labels kept, not ``3^N``.
+passes). Labels live in per-layer arrays, those of a state next to each other (expanded together),
+so memory follows the labels kept, not ``3^N``.
 
 Exactness: a label on an optimal sequence has ``cost + bound <= optimum <= UB`` (the bound is a
 lower bound on its true completion), so it is never pruned; the tolerance on the comparison only
@@ -330,6 +331,39 @@ def _grow_rows(a, k):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _group_by_state(keys, k):  # pragma: no cover - compiled
+    """The order that puts the first ``k`` labels of a layer with equal states (``keys``) next to
+    each other: the states in the order first met, each one's labels in their own order (a
+    counting sort over a hash of the states, linear in ``k``)."""
+    hcap = 1 << 4
+    while hcap < 2 * k:
+        hcap <<= 1
+    hkeys = np.full(hcap, _EMPTY, np.int64)
+    hval = np.empty(hcap, np.int64)
+    gid = np.empty(k, np.int64)
+    count = np.zeros(k + 1, np.int64)
+    groups = 0
+    for q in range(k):
+        key = keys[q]
+        h = _slot(key, hcap)
+        while hkeys[h] != _EMPTY and hkeys[h] != key:
+            h = (h + 1) & (hcap - 1)
+        if hkeys[h] == _EMPTY:
+            hkeys[h] = key
+            hval[h] = groups
+            groups += 1
+        gid[q] = hval[h]
+        count[hval[h] + 1] += 1
+    for g in range(groups):
+        count[g + 1] += count[g]
+    perm = np.empty(k, np.int64)
+    for q in range(k):
+        perm[count[gid[q]]] = q
+        count[gid[q]] += 1
+    return perm
+
+
+@njit(cache=True)
 def _label_sums(st, n, bnd, tidx, tsum):  # pragma: no cover - compiled
     """A label's additive in/out-arc sums over its users' statuses ``st`` and, per completion
     table, its row index and the detour terms of the users the table leaves out (``tidx``,
@@ -407,7 +441,15 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
     it is kept when, for every set, that cost plus the set's completion bound stays within
     ``ub - base[b]``: each set's sum is a lower bound on every sequence through the label. The
     tables are read set by set in ``order`` (which prunes does not change what is kept, only the
-    reads)."""
+    reads).
+
+    A layer's labels are expanded one state at a time (its labels are kept next to each other,
+    :func:`_group_by_state`): a child's bound depends on the state and the user acted on, not on
+    the label's last spot, so the group's labels share its decoding, arc sums and table reads, and
+    each child ``(state + 3^m, m)`` comes from this one group (nothing to merge in a hash). The
+    labels kept, their costs and the counts are the same as expanding label by label, in 0.57-0.78x
+    the time (1.5-1.7 labels a state: Euclidean N=22-24 with reduced costs, Euclidean and city N=20
+    at two and three seats; one-off runs on the project's 2-core box)."""
     cp = 2 * n + 1
     n_sets = costs.shape[0]
     pow3 = np.empty(n, np.int64)
@@ -445,13 +487,10 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
     ctg = np.empty(n, np.int64)
     alive = np.empty(n, np.int64)
     first = np.zeros(n_sets, np.int64)  # per set, the table that pruned last (:func:`_table_pass`)
+    gsp = np.empty(n + 1, np.int64)  # the spots of one group's labels (at most one label per last user)
+    cmin = np.empty(n_sets)
+    next_clock = _CLOCK_EVERY + 1
     for k in range(2 * n):
-        # hash table for the next layer: key = state * n + last user -> label index
-        hcap = 1 << 10
-        while hcap < 4 * n_cur:
-            hcap <<= 1
-        hkeys = np.full(hcap, _EMPTY, np.int64)
-        hval = np.empty(hcap, np.int64)
         size = max(16, n_cur)
         nxt_s = np.empty(size, np.int64)
         nxt_c = np.empty((size, n_sets), np.float64)
@@ -460,8 +499,12 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
         n_nxt = 0
         base_k = start[k]
         last = k == 2 * n - 1  # the next event is the last: the completion is the arc to CP
-        for i in range(n_cur):
-            s = cur_s[i]
+        g0 = 0
+        while g0 < n_cur:  # one group at a time: the labels of one state, next to each other (_group_by_state)
+            s = cur_s[g0]
+            g1 = g0 + 1
+            while g1 < n_cur and cur_s[g1] == s:
+                g1 += 1
             x = s
             onboard = 0
             for m in range(n):
@@ -469,10 +512,12 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
                 x //= 3
                 if st[m] == 1:
                     onboard += 1
-            j = 0
-            if k > 0:
-                mi = all_m[base_k + i]
-                j = 1 + mi if st[mi] == 1 else 1 + n + mi
+            for i in range(g0, g1):
+                if k == 0:
+                    gsp[i - g0] = 0
+                else:
+                    mi = all_m[base_k + i]
+                    gsp[i - g0] = 1 + mi if st[mi] == 1 else 1 + n + mi
             for b in range(n_sets):
                 in_s[b], out_s[b] = _label_sums(st, n, bsets[b], tidx[b], tsum[b])
             n_alive = 0  # the children that pass the arc and the additive bounds of every set
@@ -481,18 +526,25 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
                 if sm == 2 or (sm == 0 and onboard >= cap):
                     continue
                 tgt = 1 + m if sm == 0 else 1 + n + m
-                generated += 1
+                generated += g1 - g0  # one child per label, as each label had them
                 if generated > max_gen:
                     return False, np.inf, -1, total, generated, all_m[:0], all_pred[:0], start
-                if (generated & _CLOCK_EVERY) == 0 and deadline < np.inf:
-                    with objmode(now="float64"):
-                        now = time.perf_counter()
-                    if now > deadline:
-                        return False, np.inf, -1, total, generated, all_m[:0], all_pred[:0], start
+                if generated >= next_clock:
+                    next_clock = generated + _CLOCK_EVERY + 1
+                    if deadline < np.inf:
+                        with objmode(now="float64"):
+                            now = time.perf_counter()
+                        if now > deadline:
+                            return False, np.inf, -1, total, generated, all_m[:0], all_pred[:0], start
                 keep = True
-                for b in range(n_sets):  # the arc itself, then the additive bounds
-                    cc[b, m] = cur_c[i, b] + costs[b, j, tgt]
-                    if not cc[b, m] <= thr[b]:
+                for b in range(n_sets):  # the group's cheapest arrival, then the additive bounds
+                    v = np.inf
+                    for i in range(g0, g1):
+                        w = cur_c[i, b] + costs[b, gsp[i - g0], tgt]
+                        if w < v:
+                            v = w
+                    cc[b, m] = v
+                    if not v <= thr[b]:
                         keep = False
                         break
                 if not keep:
@@ -523,61 +575,50 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
                         n_alive = kept
             for q in range(n_alive):
                 m = alive[q]
+                tgt = ctg[m]
+                # the child of each of the group's labels that every set keeps; per set the least cost
+                # of those, the matrix's with its label as predecessor (as if each were merged in turn)
+                pred = -1
                 for b in range(n_sets):
-                    c[b] = cc[b, m]
-                ns = s + pow3[m]
-                key = ns * n + m
-                h = _slot(key, hcap)
-                while True:
-                    kk = hkeys[h]
-                    if kk == _EMPTY:
-                        break
-                    if kk == key:
-                        break
-                    h = (h + 1) & (hcap - 1)
-                if hkeys[h] == key:
-                    li = hval[h]
-                    if c[0] < nxt_c[li, 0]:
-                        nxt_c[li, 0] = c[0]
-                        nxt_p[li] = i
-                    for b in range(1, n_sets):  # each set's least cost, whichever path has it
-                        if c[b] < nxt_c[li, b]:
-                            nxt_c[li, b] = c[b]
+                    cmin[b] = np.inf
+                for i in range(g0, g1):
+                    ok = True
+                    for b in range(n_sets):
+                        c[b] = cur_c[i, b] + costs[b, gsp[i - g0], tgt]
+                        if not c[b] + clb[b, m] <= thr[b]:
+                            ok = False
+                            break
+                    if not ok:
+                        continue
+                    if c[0] < cmin[0]:
+                        cmin[0] = c[0]
+                        pred = i
+                    for b in range(1, n_sets):
+                        if c[b] < cmin[b]:
+                            cmin[b] = c[b]
+                if pred < 0:  # each set's cheapest arrival came from a label another set prunes
                     continue
                 if n_nxt == len(nxt_s):
                     nxt_s = _grow_f(nxt_s, n_nxt + 1)
                     nxt_c = _grow_rows(nxt_c, n_nxt + 1)
                     nxt_m = _grow_f(nxt_m, n_nxt + 1)
                     nxt_p = _grow_f(nxt_p, n_nxt + 1)
-                hkeys[h] = key
-                hval[h] = n_nxt
-                nxt_s[n_nxt] = ns
-                nxt_c[n_nxt, :] = c
+                nxt_s[n_nxt] = s + pow3[m]  # (state, m) comes from this group alone: no merging
+                nxt_c[n_nxt, :] = cmin
                 nxt_m[n_nxt] = m
-                nxt_p[n_nxt] = i
+                nxt_p[n_nxt] = pred
                 n_nxt += 1
-                if 2 * n_nxt > hcap:  # keep the load under 1/2: rehash into twice the size
-                    hcap <<= 1
-                    nk = np.full(hcap, _EMPTY, np.int64)
-                    nv = np.empty(hcap, np.int64)
-                    for q in range(n_nxt):
-                        key2 = nxt_s[q] * n + nxt_m[q]
-                        h2 = _slot(key2, hcap)
-                        while nk[h2] != _EMPTY:
-                            h2 = (h2 + 1) & (hcap - 1)
-                        nk[h2] = key2
-                        nv[h2] = q
-                    hkeys = nk
-                    hval = nv
+            g0 = g1
+        perm = _group_by_state(nxt_s, n_nxt)
         if total + n_nxt > len(all_m):
             all_m = _grow_f(all_m, total + n_nxt)
             all_pred = _grow_f(all_pred, total + n_nxt)
-        all_m[total:total + n_nxt] = nxt_m[:n_nxt]
-        all_pred[total:total + n_nxt] = nxt_p[:n_nxt]
+        all_m[total:total + n_nxt] = nxt_m[perm]
+        all_pred[total:total + n_nxt] = nxt_p[perm]
         total += n_nxt
         start[k + 2] = total
-        cur_s = nxt_s
-        cur_c = nxt_c
+        cur_s = nxt_s[perm]
+        cur_c = nxt_c[perm]
         n_cur = n_nxt
         if n_cur == 0:
             break
@@ -682,6 +723,10 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     # float32, rounded down: half the memory and cache misses of float64, and still admissible
     rows = 3 ** r if rank.shape[0] == 0 else int(rank.max()) + 1  # the kernels write every row the rank names
     tabs = np.empty((len(blocks), rows, 2 * n - r), np.float32)
+    # Touched in order before the fills, which write each table from its last row back: then
+    # every page comes in before a fill needs its cache (Euclidean N=24, 6 tables of 13 users, 1.3 GB:
+    # 2.2-2.5 s against 3.0 s to build them, paired one-off runs on the project's 2-core box).
+    tabs.fill(np.inf)
     tpos = np.full((len(blocks), n), -1, np.int64)
     tadd = np.zeros((len(blocks), n, 3))
     tcol = np.full((len(blocks), 2 * n + 2), -1, np.int64)  # IS and CP: no column (no label stands there)
