@@ -32,6 +32,7 @@ from lavp_bench.algorithms.branch_cut import solve_branch_and_cut
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import sequence_load, solve_sequence_dp
 from lavp_bench.experiments.exact import euclidean_instance
+from lavp_bench.harness.warmup import warm_up
 from lavp_bench.model.instance import Instance, load_instance
 from lavp_bench.model.route import check_route
 from lavp_bench.sets.euclidean import draw_euclidean
@@ -93,7 +94,11 @@ def main() -> None:
         if len(done) < len(rows):
             print(f"{rows_path}: {len(rows) - len(done)} rows of another commit are run again", flush=True)
             rows_path.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
-    solve_branch_and_cut(draw_euclidean(5, 0), 5, capacity=2)  # compile the numba kernels first
+    # compile or load the numba kernels first: branch-and-cut's capacity cuts, and `exact`'s as the
+    # harness warms them (its bounded DP with reduced costs included: without, the first unlimited
+    # run above N=15 paid ~2 s of compilation)
+    solve_branch_and_cut(draw_euclidean(5, 0), 5, capacity=2)
+    warm_up(["exact"])
     ExactSolver().solve(euclidean_instance(5, 0).with_capacity(2), seed=0)
     with rows_path.open("a") as fh:
         for name, inst in instances(ints(a.grubhub), a.grubhub_count, ints(a.euclid), a.euclid_count):

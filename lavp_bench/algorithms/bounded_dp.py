@@ -109,9 +109,13 @@ _MAX_TABLES_COMPACT = 3
 _MAX_COMPACT_GAIN = 2
 #: The start tour's search iterations per user: under seats above N=15 the short search stays 1-2 %
 #: above the best tour known (Euclidean N=20, K=2-3), and every percent costs labels (~1.8x at K=3),
-#: while the longer search (~1 s at N=20) is small beside the DP's seconds there.
+#: while the longer search (~1 s at N=20) is small beside the DP's seconds there. So too with
+#: reduced costs (the cases the quick attempt left, 1.7-50 s): on Euclidean N=25 seed 1 the short
+#: search stops 0.47 % above the optimum, which the long one finds (0.5 s): 407 M labels to proof
+#: against 223 M (22.7 s against 14.3 s); on 17 other Euclidean and Dumitrescu N=20-25 instances it
+#: gives the same tour or, on prob25b, one 1 lower (0.5-0.6 s at N=24-25, project's 2-core box).
 _SEARCH_ITERATIONS = 50
-_SEARCH_ITERATIONS_SEATS = 1000
+_SEARCH_ITERATIONS_LONG = 1000
 _EMPTY = np.int64(-1)
 _CLOCK_EVERY = (1 << 20) - 1  # the kernel reads the clock every 2^20 labels (~0.1 s), where it has a deadline
 _MIX = np.int64(0x9E3779B97F4A7C1)  # odd multiplier of the label hash (Fibonacci hashing)
@@ -829,20 +833,21 @@ def capacity_ok(seq: list[int], n: int, capacity: int | None) -> bool:
     return True
 
 
-def heuristic_tour(dist: np.ndarray, n: int, *, capacity: int | None = None, seed: int = 0) -> tuple[float, list[int]]:
+def heuristic_tour(dist: np.ndarray, n: int, *, capacity: int | None = None, seed: int = 0,
+                   long: bool = False) -> tuple[float, list[int]]:
     """A good feasible tour for the upper bound: the ruin-and-recreate search
     (:func:`lavp_bench.algorithms.pdtsp_search.search`, within ``capacity`` seats, ``50 N``
-    iterations, ``1000 N`` under binding seats above N=15; reproducible for a seed), or, where its
-    tour has no finite cost, the users one at a time in that tour's order (always within one seat).
-    ``(inf, [])`` when neither has finite cost."""
+    iterations, ``1000 N`` where ``long`` or under binding seats above N=15; reproducible for a
+    seed), or, where its tour has no finite cost, the users one at a time in that tour's order
+    (always within one seat). ``(inf, [])`` when neither has finite cost."""
     from .pdtsp_search import search
     from .sequencing import sequence_cost
 
     if n == 0:
         return float(dist[0, 1]), [0, 1]
-    seats = seats_bind(capacity, n) and n > DEFAULT_MAX_USERS
+    long = long or (seats_bind(capacity, n) and n > DEFAULT_MAX_USERS)
     res = search(dist, n, time_limit=math.inf, seed=seed, capacity=capacity,
-                 iterations=(_SEARCH_ITERATIONS_SEATS if seats else _SEARCH_ITERATIONS) * n)
+                 iterations=(_SEARCH_ITERATIONS_LONG if long else _SEARCH_ITERATIONS) * n)
     seq = [int(v) for v in res.seq]
     if capacity_ok(seq, n, capacity) and np.isfinite(res.cost):
         return float(res.cost), seq
@@ -860,7 +865,8 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     :func:`lavp_bench.algorithms.sequencing.solve_sequence_dp`), by the bounded DP.
 
     ``upper_bound``: the cost of some feasible sequence (respecting ``capacity``), or larger; the
-    tighter, the fewer labels. None: :func:`heuristic_tour`'s (``seed``); when that tour is far
+    tighter, the fewer labels. None: :func:`heuristic_tour`'s (``seed``; its long search with
+    ``reduced``); when that tour is far
     above the root bound (a capacity instance), the DP first runs with upper bounds rising from
     the root bound (``1.02x, 1.05x, 1.1x, ...``) and stops at the first that holds a sequence: the
     optimum, as every label of an optimal sequence stays under any bound above it. A given bound
@@ -900,7 +906,7 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     order = None
     seq0: list[int] = []  # the heuristic tour (none with a given bound)
     if upper_bound is None:
-        tour, seq0 = heuristic_tour(d, n, capacity=capacity, seed=seed)
+        tour, seq0 = heuristic_tour(d, n, capacity=capacity, seed=seed, long=reduced is not None)
         if seq0:
             order = [v - 1 for v in seq0 if 1 <= v <= n]
     if table_users is None:

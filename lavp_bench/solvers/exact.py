@@ -174,9 +174,12 @@ QUICK_ROOT_GAP = 0.14
 #: instance at N=20, K=2-4, alone in 1.3-13 s). With half of `bench seats`' 30 s it left Paris N=20
 #: (no corner cutting) at two seats unproven, which took it 12-13 s alone.
 BOUNDED_SEATS_SHARE = 0.75
-#: Labels the bounded DP may generate at most above the plain DP's range (~45 s, ~1 GB on the
-#: project's 2-core box, where it generates ~3 M labels a second under seats, ~13-15 M without).
-BOUNDED_MAX_GENERATED = 300_000_000
+#: Labels the bounded DP may generate at most above the plain DP's range, where its memory is the
+#: labels it keeps (~5 % of these) and its tables: Euclidean N=25 seed 1 generated 223 M and kept
+#: 10 M at a peak of 1.9 GB, 1.4 GB of it tables (the project's 2-core box, where it generates
+#: ~8 M labels a second at two seats, ~17 M without). At 300 M this budget, not the clock, stopped
+#: that draw's attempt within 60 s (407 M labels from the short search's start tour).
+BOUNDED_MAX_GENERATED = 600_000_000
 #: Above the plain DP's range ``auto`` skips the bounded DP when its root bound lies more than this
 #: share below the heuristic tour (:class:`~lavp_bench.algorithms.bounded_dp.BoundsTooWeak`):
 #: on Dumitrescu and Euclidean N=15-25 every instance it proved within 20 M labels had a gap of at
