@@ -225,6 +225,7 @@ def test_branch_and_cut_starts_from_the_tour_of_a_bounded_dp_that_gave_up(monkey
     out = ExactSolver(dp_users=3, race_users=3).solve(inst, seed=0)
     assert out.stats["method"] == "branch-and-cut" and out.stats["bounded"]["max_generated"] == 5
     assert out.stats["warm_from"] == "bounded-dp" and out.proven_optimal and shares == [BOUNDED_SEATS_SHARE]
+    assert out.stats["bounded"]["bound"] <= out.bound + TOL  # the bound it proved (its root's here) is kept
     assert abs(out.claimed_distance - solve_sequence_dp(shortest_paths(inst).dist, 6, capacity=2)[0]) <= TOL
     assert bounded_seconds(20, 60.0, 0.5) == 30.0 and bounded_seconds(15, 60.0) is None
 

@@ -10,7 +10,13 @@ import itertools
 import numpy as np
 import pytest
 
-from lavp_bench.algorithms.bounded_dp import ReducedCosts, capacity_ok, solve_sequence_bounded
+from lavp_bench.algorithms.bounded_dp import (
+    LabelBudgetExceeded,
+    ReducedCosts,
+    _next_fraction,
+    capacity_ok,
+    solve_sequence_bounded,
+)
 from lavp_bench.algorithms.branch_cut import root_reduced_costs
 from lavp_bench.algorithms.paths import shortest_paths
 from lavp_bench.algorithms.sequencing import is_valid_sequence, sequence_cost, solve_sequence_dp
@@ -70,7 +76,8 @@ def test_every_order_costs_at_least_the_bound_plus_its_reduced_costs(kind, n, se
 def test_bounded_dp_with_reduced_costs_keeps_the_optimum_and_prunes_more(kind, n, seed):
     """With the reduced costs the bounded DP returns the DP's optimum (with and without seats,
     from its own tour and from a bound equal to the optimum), generates no more labels than
-    without them and its root bound is at least as high."""
+    without them from the same bound (from its own tour it first runs below it, and its tour
+    comes from a longer search) and its root bound is at least as high."""
     d = _matrix(kind, n, seed)
     for capacity in (None, 2):
         try:
@@ -84,7 +91,7 @@ def test_bounded_dp_with_reduced_costs_keeps_the_optimum_and_prunes_more(kind, n
                                                       reduced=red)
             assert cost == pytest.approx(opt, rel=1e-12, abs=1e-9) and sequence_cost(d, seq) == cost
             assert is_valid_sequence(seq, n) and capacity_ok(seq, n, capacity)
-            assert stats["generated"] <= plain[2]["generated"]
+            assert ub is None or stats["generated"] <= plain[2]["generated"]
             assert plain[2]["root_bound"] - 1e-9 <= stats["root_bound"] <= opt + 1e-9
             assert stats["reduced_bound"] == red.bound and stats["root_bound_reduced"] >= red.bound - 1e-9
             # the reduced costs' set has no tables; the matrix's gets more of them (not under binding seats)
@@ -177,3 +184,34 @@ def test_warm_up_loads_the_reduced_cost_kernels():
 
     out = parse_spec(f"exact:{ExactSolver.warmup[-1]}").build().solve(_tiny(), seed=0)
     assert out.proven_optimal and "root_lp" in out.stats and "root_bound_reduced" in out.stats
+
+
+def test_rounds_below_the_tour_certify_bounds_the_dp_confirms():
+    """With reduced costs the bounded DP first runs below its tour: each threshold it records lies
+    below the DP's optimum (no sequence costs less), and when its budget stops a later round, the
+    bound it reports is the last completed threshold, not the optimum."""
+    n = 12
+    d = _matrix("euclid", n, 4)
+    opt, _ = solve_sequence_dp(d, n)
+    red, _, _ = root_reduced_costs(d, n, time_limit=30.0)
+    cost, _, stats = solve_sequence_bounded(d, n, reduced=red, table_users=4)
+    assert cost == pytest.approx(opt, rel=1e-12)
+    rounds = stats["thresholds"]
+    assert rounds and all(stats["root_bound"] < t < opt for t, _, _ in rounds) and stats["bound"] == rounds[-1][0]
+    below = sum(g for _, g, _ in rounds)  # the rounds below the tour, then the tour's cannot start
+    with pytest.raises(LabelBudgetExceeded) as e:
+        solve_sequence_bounded(d, n, reduced=red, table_users=4, max_generated=below + 1)
+    assert e.value.bound == pytest.approx(rounds[-1][0]) and e.value.root_bound < e.value.bound < opt
+
+
+def test_next_threshold_jumps_to_the_tour_when_it_fits():
+    """The rounds' schedule: the tour's round where its predicted labels fit what is left, else a
+    tenth more after one round, then growth measured from the last two (never past the tour)."""
+    assert _next_fraction([(0.3, 1000, 0.01)], float("inf"), float("inf")) == 1.0
+    assert _next_fraction([(0.3, 1000, 0.01)], 10_000, float("inf")) == pytest.approx(0.4)
+    two = [(0.3, 1000, 0.01), (0.4, 3000, 0.03)]  # 3x per tenth: a = 10 ln 3
+    a = 10 * np.log(3)
+    # 1e5 labels a second: in 1 s the tour's 2.2 M do not fit, 8x the last round's 3000 do
+    assert _next_fraction(two, 1e12, 1.0) == pytest.approx(0.4 + np.log(8) / a)
+    assert _next_fraction(two, 1e12, 0.05) == pytest.approx(0.4 + np.log(1.5) / a)  # little time: 1.5x
+    assert _next_fraction(two, 1e12, 1e6) == 1.0  # time enough for the tour's round (2.2 M labels in 22 s)

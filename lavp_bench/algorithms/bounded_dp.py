@@ -53,6 +53,16 @@ sequence through the label, so an optimal sequence's labels still stay; with the
 labels are a subset of those without it. Its root bound is the LP's: 4.2-9.9 % below the
 optimum (or the BKS) on Dumitrescu prob20e and N=25 and Euclidean N=20-25 draws, against 9.2-21.0 %
 for the matrix's tables (``results/exact`` section 5c).
+
+**Rounds below the tour** (with reduced costs): the same search with a threshold ``T`` below the
+tour either finds a sequence of cost at most ``T`` (then the optimum, as every label of such a
+sequence stays) or proves that none exists: every sequence costs more than ``T``. So the DP first
+runs at thresholds rising from its root bound towards the tour (:func:`_next_fraction`), each a
+certified lower bound once it completes, and where its time or label budget ends before the
+tour's round, it reports the last of them (:class:`LabelBudgetExceeded`'s ``bound``). Lower
+thresholds prune far more (Dumitrescu prob25a: 34 M labels halfway from the root to the tour,
+1.0 G at nine tenths), so the bound it leaves comes cheap: on prob25a 2.6 % below the BKS within
+`auto`'s 60 s, where branch-and-cut's alone was 6.9 %.
 """
 
 from __future__ import annotations
@@ -136,7 +146,8 @@ class ReducedCosts:
 class BoundedStats(dict):
     """What a bounded run did: ``labels`` kept (all layers), ``generated`` (before pruning and
     merging), ``upper_bound`` used, ``tables`` and their ``table_users``, ``root_bound`` (the bound
-    at IS)."""
+    at IS); with rounds below the tour, ``thresholds`` (each ``[T, labels generated, seconds]``)
+    and ``bound``, the highest ``T`` (no sequence costs less)."""
 
 
 def closure(d: np.ndarray, n: int) -> np.ndarray:
@@ -805,12 +816,16 @@ def _root_bound(d: np.ndarray, n: int, a_in: np.ndarray, in_cp: float, tables: n
 class LabelBudgetExceeded(RuntimeError):
     """The bounded DP gave up: it generated more labels than its budget allowed (``max_generated``)
     or ran past its ``time_limit``.
-    ``upper_bound`` and ``root_bound``: the bounds it searched between; ``tour``: its heuristic tour
-    (a valid sequence within the seats, for a caller to start from; None with a given bound)."""
+    ``upper_bound`` and ``root_bound``: the bounds it searched between; ``bound``: the lower bound
+    it proved (the root bound, or the highest threshold a completed round found no sequence under:
+    :func:`solve_sequence_bounded`); ``tour``: its heuristic tour (a valid sequence within the
+    seats, for a caller to start from; None with a given bound)."""
 
-    def __init__(self, message: str, *, upper_bound: float, root_bound: float, tour: list[int] | None = None) -> None:
+    def __init__(self, message: str, *, upper_bound: float, root_bound: float, tour: list[int] | None = None,
+                 bound: float | None = None) -> None:
         super().__init__(message)
         self.upper_bound, self.root_bound, self.tour = float(upper_bound), float(root_bound), tour
+        self.bound = self.root_bound if bound is None else max(self.root_bound, float(bound))
 
 
 class BoundsTooWeak(LabelBudgetExceeded):
@@ -856,6 +871,50 @@ def heuristic_tour(dist: np.ndarray, n: int, *, capacity: int | None = None, see
     return (cost, one) if np.isfinite(cost) else (math.inf, [])
 
 
+#: With reduced costs the DP first runs below its tour, at thresholds ``T = root + f (tour - root)``
+#: rising from this ``f``: a round that completes without a sequence proves every sequence costs
+#: more than ``T``, a certified bound, and the labels grow ~2x per tenth of ``f`` (Dumitrescu
+#: prob25a: 4.1 M labels at ``f = 0.3``, 34 M at 0.5, 200 M at 0.7, 1.0 G at 0.9, where the bound is
+#: 0.99 % below the BKS after 45 s, while branch-and-cut's after 60 s is 6.9 %; one-off runs at
+#: ``6e8cdee``, the project's 2-core box). So where the DP cannot prove within its time it still
+#: leaves a bound, at the cost of the rounds before the last (:func:`_next_fraction`).
+_FIRST_FRACTION = 0.3
+#: Labels per tenth of ``f`` assumed until two rounds measured it (the runs above: 1.8-2.5x).
+_GROWTH_PER_TENTH = 2.2
+#: Each round below the tour aims at this many times the labels of the one before (so the rounds
+#: before the last cost about a seventh of it), at most two thirds of what the time and budget left
+#: allow (so that it completes: the label rate falls as the rounds grow), unless the tour's round is
+#: predicted to fit in :data:`_JUMP_SHARE` of that: then the next round is the tour's, the proof.
+_ROUND_GROWTH = 8.0
+#: A tour's round that fails leaves only the bound before it (Euclidean N=24 seed 3 in `auto`'s 60 s:
+#: 4.7 % where rounds below the tour left 1.4 %), so it is tried only with room to spare.
+_JUMP_SHARE = 0.75
+
+
+def _next_fraction(history: list[tuple[float, int, float]], labels_left: float, seconds_left: float) -> float:
+    """The next threshold's ``f`` after the rounds below the tour ``history`` (each ``(f, labels
+    generated, seconds)``), within ``labels_left`` and ``seconds_left``: the labels are modelled as
+    ``g exp(a f)``, ``a`` from the last two rounds (:data:`_GROWTH_PER_TENTH` before), the label rate
+    from the last; 1.0 (the tour) when its round is predicted to fit :data:`_JUMP_SHARE` of what is
+    left, else (after one round) a tenth
+    more, or (after more) :data:`_ROUND_GROWTH` times the last round's labels, at most two thirds of
+    what is left (at least 1.5 times)."""
+    f, g, sec = history[-1]
+    a = 10.0 * math.log(_GROWTH_PER_TENTH)
+    if len(history) >= 2:
+        f0, g0, _ = history[-2]
+        if g > g0 > 0 and f > f0:
+            a = min(40.0, max(2.0, math.log(g / g0) / (f - f0)))
+    g = max(g, 1)
+    rate = g / max(sec, 1e-3)
+    affordable = min(labels_left, rate * seconds_left if math.isfinite(seconds_left) else math.inf)
+    if g * math.exp(a * (1.0 - f)) <= _JUMP_SHARE * affordable:
+        return 1.0
+    if len(history) < 2:  # a tenth more first, to measure the growth (prob25d: 51 M labels at 0.3, 459 M at 0.5)
+        return min(1.0, f + 0.1)
+    return min(1.0, f + math.log(max(1.5, min(_ROUND_GROWTH, affordable / (1.5 * g)))) / a)
+
+
 def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float | None = None,
                            capacity: int | None = None, table_users: int | None = None,
                            max_generated: int | None = None, max_root_gap: float | None = None,
@@ -881,8 +940,9 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
     raise :class:`LabelBudgetExceeded` once this many seconds have passed since the call (checked
     every ~10^6 labels; None: no limit), so a caller can keep the rest of its time. ``reduced``:
     an LP relaxation's Lagrangian bound and reduced costs (:class:`ReducedCosts`, within the same
-    seats), a second bound set beside the matrix's (module docstring).
-    Returns ``(cost, seq, stats)``, ``cost`` the exact float64 cost of ``seq``. Raises ValueError
+    seats), a second bound set beside the matrix's; from its own tour the DP then first runs at
+    thresholds below it (module docstring), and a :class:`LabelBudgetExceeded` carries the bound
+    they proved. Returns ``(cost, seq, stats)``, ``cost`` the exact float64 cost of ``seq``. Raises ValueError
     on a malformed matrix or when no sequence has finite cost.
     """
     from .sequencing import _check_matrix, sequence_cost  # the one matrix check of this layer
@@ -943,9 +1003,19 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
                          table_users=int(tpos.shape[0] and (tpos[0] >= 0).sum()))
     if reduced is not None:
         stats.update(reduced_bound=reduced.bound, root_bound_matrix=roots[0], root_bound_reduced=roots[1])
+    # with reduced costs, below the tour first: thresholds rising from the root (_next_fraction)
+    below = reduced is not None and source == "tour" and math.isfinite(tour) and root < tour
+    if below:
+        ubs = [root + _FIRST_FRACTION * (tour - root)]
     generated = labels = rounds = 0
-    for ub in ubs:
+    certified = root  # the highest bound proven so far: no sequence costs less
+    history: list[tuple[float, int, float]] = []  # per round below the tour: (fraction, labels generated, seconds)
+    k = 0
+    while k < len(ubs):
+        ub = ubs[k]
+        k += 1
         rounds += 1
+        t_round = time.perf_counter()
         done, best, best_i, total, gen, all_m, all_pred, start = _kernel(
             n, cap, ub, np.stack(costs), np.array(base), bsets, set_order, float(budget - generated), deadline)
         generated += int(gen)
@@ -954,10 +1024,20 @@ def solve_sequence_bounded(dist: np.ndarray, n_users: int, *, upper_bound: float
         if not done:
             what = (f"generated over {max_generated:,} labels" if generated > budget else
                     f"ran past its {time_limit:g} s ({generated:,} labels)")
-            raise LabelBudgetExceeded(f"the bounded DP {what} (upper bound {ub:.9g}, root bound {root:.9g})",
-                                      upper_bound=ub, root_bound=root, tour=seq0 or None)
+            proved = f", no sequence under {certified:.9g}" if certified > root else ""
+            raise LabelBudgetExceeded(f"the bounded DP {what} (upper bound {ub:.9g}, root bound {root:.9g}{proved})",
+                                      upper_bound=ub, root_bound=root, tour=seq0 or None, bound=certified)
         if best_i >= 0 and np.isfinite(best):
             break
+        if ub < ubs[-1] or below:  # a round below the last: every sequence costs more than its threshold
+            certified = max(certified, ub)
+            stats["bound"] = certified
+        if below and ub < tour:
+            history.append(((ub - root) / (tour - root), int(gen), time.perf_counter() - t_round))
+            left = deadline - time.perf_counter()
+            f = _next_fraction(history, budget - generated, left)
+            ubs.append(tour if f >= 1.0 else root + f * (tour - root))
+            stats["thresholds"] = [[root + h[0] * (tour - root), h[1], h[2]] for h in history]
     else:
         if source == "given" and np.isfinite(ubs[-1]):
             raise ValueError(f"no sequence of cost <= {ubs[-1]:.9g}: the upper bound is below the optimum "

@@ -30,8 +30,10 @@ Sequencing methods (option ``method``):
   (:data:`QUICK_BOUNDED_LABELS`, :data:`QUICK_ROOT_GAP`); then auto solves the root LP (HiGHS,
   :data:`ROOT_LP_SHARE` of the time) and runs the bounded DP again with its reduced costs as a
   second bound set (:func:`lavp_bench.algorithms.branch_cut.root_reduced_costs`) within
-  :data:`BOUNDED_REDUCED_SHARE` of the time left. If it gives up: the DP within its range
-  (no race: the bounds were weak), else branch-and-cut with the time left. Without the bounded DP (``bounded_users=0``, ``dtype=float32``,
+  :data:`BOUNDED_REDUCED_SHARE` of the time left, first at thresholds below its tour, which leave a
+  certified bound where it cannot prove. If it gives up: the DP within its range
+  (no race: the bounds were weak), else branch-and-cut with the time left, whose reported bound is
+  at least the bounded DP's (and proves, if its tour reaches it). Without the bounded DP (``bounded_users=0``, ``dtype=float32``,
   or above ``bounded_users``): the DP up to ``dp_users`` users (N=11: ~0.5 s); above that and up
   to ``race_users`` a race: branch-and-cut gets :data:`RACE_SHARE` of the DP's estimated time
   (:func:`dp_time_estimate`, a DP on a 3-user-smaller sub-instance scaled up, ~4 % of the DP),
@@ -355,6 +357,7 @@ class ExactSolver(Solver):
                 return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1)
         tried: dict[str, Any] | None = None
         start: list[int] | None = None  # the bounded DP's tour, where it gave up
+        floor = -math.inf  # and the lower bound it proved (its root's or a threshold's)
         # auto: the bounded DP first, within a label budget (capacity included)
         one_seat = instance.capacity == 1 and n > ONE_SEAT_BC_USERS and self._method(instance) != "dp"
         if o.tries_bounded(n) and not one_seat:
@@ -387,20 +390,23 @@ class ExactSolver(Solver):
                     return out
                 except LabelBudgetExceeded as e:
                     tried = {"max_generated": budget, "time_limit_s": seconds, "seconds": time.perf_counter() - tb,
-                             "note": str(e), **({"root_lp": lp} if lp is not None else {}),
+                             "note": str(e), "bound": e.bound, **({"root_lp": lp} if lp is not None else {}),
                              **({"quick": tried} if tried is not None else {})}
                     start = e.tour
-        out = self._solve_after_bounded(instance, layer, t0, t1, seed, time_limit, tried is not None, start)
+                    floor = max(floor, e.bound)
+        out = self._solve_after_bounded(instance, layer, t0, t1, seed, time_limit, tried is not None, start, floor)
         if tried is not None:
             out.stats["bounded"] = tried
         return out
 
     def _solve_after_bounded(self, instance: Instance, layer: PathLayer, t0: float, t1: float, seed: int,
-                             time_limit: float | None, gave_up: bool, start: list[int] | None = None) -> SolverOutput:
+                             time_limit: float | None, gave_up: bool, start: list[int] | None = None,
+                             floor: float = -math.inf) -> SolverOutput:
         """The method without (or after) the bounded DP: the DP where it reaches and the bounded DP
         gave up (no race then: weak bounds, and a race would add its share to the DP's time), else
         as :meth:`ExactOptions.method_for` says; branch-and-cut may start from ``start`` (the bounded
-        DP's tour, when it is better than its own)."""
+        DP's tour, when it is better than its own) and reports at least ``floor`` (the bound the
+        bounded DP proved) as its bound."""
         n = instance.n_users
         method = self._method(instance)
         ram = _physical_memory()
@@ -417,7 +423,7 @@ class ExactSolver(Solver):
                 out.message = "; ".join(filter(None, [out.message, "the DP alone: branch-and-cut needs pyscipopt "
                                                       f"(not installed): {self.install_hint(['pyscipopt'])}"]))
             return out
-        return self._solve_bc(instance, layer, t0, t1, seed, time_limit, start=start)
+        return self._solve_bc(instance, layer, t0, t1, seed, time_limit, start=start, floor=floor)
 
     def _takes_reduced(self, instance: Instance) -> bool:
         """auto: whether the bounded DP gets the root LP's reduced costs (above ``reduced_users``
@@ -533,10 +539,13 @@ class ExactSolver(Solver):
         return max(0.1, time_limit - used - max(0.2, _RESERVE * time_limit))
 
     def _solve_bc(self, instance: Instance, layer: PathLayer, t0: float, t1: float, seed: int,
-                  time_limit: float | None, limit: float | None = None, start: list[int] | None = None) -> SolverOutput:
+                  time_limit: float | None, limit: float | None = None, start: list[int] | None = None,
+                  floor: float = -math.inf) -> SolverOutput:
         """Branch-and-cut within the options' or harness's budget, or ``limit`` seconds (the race:
         then its local search before the search scales down with ``limit``, as it is not
-        interrupted by the time limit), from the cheaper of OR-Tools' warm start and ``start``."""
+        interrupted by the time limit), from the cheaper of OR-Tools' warm start and ``start``; its
+        bound at least ``floor`` (one proven before it: then also its proof, where its tour
+        reaches it)."""
         n, o = instance.n_users, self.options
         # the harness's budget counts from now (a bounded DP may have run since t1); the race's
         # `limit` from the start of sequencing (its estimate ran since t1)
@@ -560,8 +569,9 @@ class ExactSolver(Solver):
             return SolverOutput(None, "incomplete", str(e), prep_s=t1 - t0, solve_s=time.perf_counter() - t1)
         t2 = time.perf_counter()
         offset = t_bc - t1  # trace times count from the start of sequencing, warm start included
-        floor = in_arc_bound(layer.dist, n)  # holds before SCIP's first LP too
+        floor = max(floor, in_arc_bound(layer.dist, n))  # holds before SCIP's first LP too
         proven, bound = res.proven, min(max(res.bound, floor), res.cost)
+        proven = proven or bound >= res.cost - 1e-9 * max(1.0, abs(res.cost))  # the tour meets the bound given
         gap = 0.0 if proven else (res.cost - bound) / max(abs(res.cost), 1e-12)
         stats.update(res.stats)
         stats.update(method=res.method, nodes=res.stats.get("nodes", 0), gap=gap, sequence=res.order,
