@@ -740,7 +740,7 @@ def _tables(d: np.ndarray, n: int, table_users: int, order: list[int] | None = N
     tabs = np.empty((len(blocks), rows, 2 * n - r), np.float32)
     # Touched in order before the fills, which write each table from its last row back: then
     # every page comes in before a fill needs its cache (Euclidean N=24, 6 tables of 13 users, 1.3 GB:
-    # 2.2-2.5 s against 3.0 s to build them, paired one-off runs on the project's 2-core box).
+    # 2.1-2.2 s against 2.9-4.6 s to build them, paired one-off runs on the project's 2-core box).
     tabs.fill(np.inf)
     tpos = np.full((len(blocks), n), -1, np.int64)
     tadd = np.zeros((len(blocks), n, 3))
@@ -896,9 +896,8 @@ def _next_fraction(history: list[tuple[float, int, float]], labels_left: float, 
     generated, seconds)``), within ``labels_left`` and ``seconds_left``: the labels are modelled as
     ``g exp(a f)``, ``a`` from the last two rounds (:data:`_GROWTH_PER_TENTH` before), the label rate
     from the last; 1.0 (the tour) when its round is predicted to fit :data:`_JUMP_SHARE` of what is
-    left, else (after one round) a tenth
-    more, or (after more) :data:`_ROUND_GROWTH` times the last round's labels, at most two thirds of
-    what is left (at least 1.5 times)."""
+    left, else (after one round) a tenth more, or (after more) :data:`_ROUND_GROWTH` times the last
+    round's labels, at most two thirds of what is left (at least 1.5 times)."""
     f, g, sec = history[-1]
     a = 10.0 * math.log(_GROWTH_PER_TENTH)
     if len(history) >= 2:
