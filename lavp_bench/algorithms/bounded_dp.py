@@ -462,9 +462,10 @@ def _kernel(n, cap, ub, costs, base, bsets, order, max_gen, deadline):  # pragma
     :func:`_group_by_state`): a child's bound depends on the state and the user acted on, not on
     the label's last spot, so the group's labels share its decoding, arc sums and table reads, and
     each child ``(state + 3^m, m)`` comes from this one group (nothing to merge in a hash). The
-    labels kept, their costs and the counts are the same as expanding label by label, in 0.57-0.78x
+    labels kept, their costs and the counts are the same as expanding label by label, in 0.57-0.86x
     the time (1.5-1.7 labels a state: Euclidean N=22-24 with reduced costs, Euclidean and city N=20
-    at two and three seats; one-off runs on the project's 2-core box)."""
+    at two and three seats; 0.86x where the start tour and the tables take most of a 1.7 s run;
+    one-off runs on the project's 2-core box)."""
     cp = 2 * n + 1
     n_sets = costs.shape[0]
     pow3 = np.empty(n, np.int64)
