@@ -62,7 +62,8 @@ certified lower bound once it completes, and where its time or label budget ends
 tour's round, it reports the last of them (:class:`LabelBudgetExceeded`'s ``bound``). Lower
 thresholds prune far more (Dumitrescu prob25a: 34 M labels halfway from the root to the tour,
 1.0 G at nine tenths), so the bound it leaves comes cheap: on prob25a 2.6 % below the BKS within
-`auto`'s 60 s, where branch-and-cut's alone was 6.9 %.
+`auto`'s 60 s, where before them branch-and-cut's, with the other half of the minute, was 6.9 %
+(``results/exact`` section 3c).
 """
 
 from __future__ import annotations
@@ -128,7 +129,7 @@ _SEARCH_ITERATIONS = 50
 _SEARCH_ITERATIONS_LONG = 1000
 _EMPTY = np.int64(-1)
 _CLOCK_EVERY = (1 << 20) - 1  # the kernel reads the clock every 2^20 labels (~0.1 s), where it has a deadline
-_MIX = np.int64(0x9E3779B97F4A7C1)  # odd multiplier of the label hash (Fibonacci hashing)
+_MIX = np.int64(0x9E3779B97F4A7C1)  # odd multiplier of the state hash (Fibonacci hashing)
 
 
 @dataclass(frozen=True)
@@ -876,7 +877,8 @@ def heuristic_tour(dist: np.ndarray, n: int, *, capacity: int | None = None, see
 #: rising from this ``f``: a round that completes without a sequence proves every sequence costs
 #: more than ``T``, a certified bound, and the labels grow ~2x per tenth of ``f`` (Dumitrescu
 #: prob25a: 4.1 M labels at ``f = 0.3``, 34 M at 0.5, 200 M at 0.7, 1.0 G at 0.9, where the bound is
-#: 0.99 % below the BKS after 45 s, while branch-and-cut's after 60 s is 6.9 %; one-off runs at
+#: 0.99 % below the BKS after 45 s, while branch-and-cut's after half of `auto`'s 60 s was 6.9 %
+#: at ``63444d8``; one-off runs at
 #: ``6e8cdee``, the project's 2-core box). So where the DP cannot prove within its time it still
 #: leaves a bound, at the cost of the rounds before the last (:func:`_next_fraction`).
 _FIRST_FRACTION = 0.3
